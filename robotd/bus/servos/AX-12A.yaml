@@ -1,0 +1,14 @@
+# Dynamixel AX-12A: figures from the ROBOTIS e-Manual (no-load speed and stall torque at 12 V).
+name: AX-12A
+model_number: 12
+protocol: 1.0
+table: p1_ax
+resolution_ticks: 1024      # ticks over resolution_span_deg
+resolution_span_deg: 300
+center_ticks: 512          # joint angle 0 (before offset/direction)
+position_min_ticks: 0
+position_max_ticks: 1023
+velocity_unit_rpm: 0.111
+max_speed_rpm: 59
+stall_torque_nm: 1.5
+nominal_voltage: 12.0

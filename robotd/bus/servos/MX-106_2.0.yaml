@@ -1,0 +1,14 @@
+# Dynamixel MX-106(2.0): figures from the ROBOTIS e-Manual (no-load speed and stall torque at 12 V).
+name: MX-106(2.0)
+model_number: 321
+protocol: 2.0
+table: x_series
+resolution_ticks: 4096      # ticks over resolution_span_deg
+resolution_span_deg: 360
+center_ticks: 2048          # joint angle 0 (before offset/direction)
+position_min_ticks: 0
+position_max_ticks: 4095
+velocity_unit_rpm: 0.229
+max_speed_rpm: 45
+stall_torque_nm: 8.4
+nominal_voltage: 12.0

@@ -1,0 +1,132 @@
+"""The `robotd` command line. User errors end in clear lines on stderr and exit status 2."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from robotd.errors import UserError
+from robotd.geometry import convex_hull, polygon_area
+from robotd.model.robot import Robot, load_robot, sole_corners
+
+
+def robot_summary(robot: Robot) -> dict:
+    """The figures `robotd check` prints, as one JSON-able object."""
+    model, q = robot.model, robot.q0
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    com = pin.centerOfMass(model, data, q)
+    contacts, corners = [], []
+    for c in robot.contacts:
+        world = sole_corners(data, c)
+        if c.active:
+            corners.append(world)
+        contacts.append({"name": c.name, "frame": c.frame, "mu": c.mu, "active": c.active,
+                         "polygon": c.polygon.round(6).tolist(),
+                         "area": round(polygon_area(c.polygon), 8)})
+    support = convex_hull(np.vstack(corners)) if corners else np.zeros((0, 2))
+    bus = robot.config.bus
+    return {
+        "name": robot.name,
+        "config": str(robot.path),
+        "nq": model.nq,
+        "nv": model.nv,
+        "fixed_base": robot.fixed_base,
+        "mass": round(robot.mass, 6),
+        "com": [round(float(x), 6) for x in com],
+        "joints": [{"name": j.name, "id": j.id, "servo": j.servo.name if j.servo else None,
+                    "model_number": j.servo.model_number if j.servo else None,
+                    "direction": j.direction, "offset": j.offset,
+                    "range": [j.lower, j.upper], "max_velocity": round(j.max_velocity, 4),
+                    "initial": round(float(q[j.idx_q]), 6)} for j in robot.joints],
+        "passive": [j.name for j in robot.passive],
+        "contacts": contacts,
+        "support_polygon": support.round(6).tolist(),
+        "support_area": round(polygon_area(support), 8) if len(support) >= 3 else 0.0,
+        "bus": {"port": bus.port, "baudrate": bus.baudrate, "protocol": bus.protocol,
+                "latency_timer": bus.latency_timer, "return_delay": bus.return_delay},
+        "rate_hz": robot.config.control.rate_hz,
+    }
+
+
+def _print_summary(s: dict) -> None:
+    print(f"robot    {s['name']}   ({s['config']})")
+    print(f"model    nq {s['nq']}  nv {s['nv']}  "
+          f"{'fixed base' if s['fixed_base'] else 'free-flyer base'}  "
+          f"{len(s['joints'])} servos, {len(s['passive'])} passive joints")
+    print(f"mass     {s['mass']:.3f} kg")
+    cx, cy, cz = s["com"]
+    print(f"CoM      [{cx:+.4f}, {cy:+.4f}, {cz:+.4f}] m at the initial pose")
+    print(f"loop     {s['rate_hz']:g} Hz")
+    b = s["bus"]
+    print(f"bus      {b['port']}  {b['baudrate']} bit/s  protocol {b['protocol']}  "
+          f"latency timer {b['latency_timer']} ms  return delay {b['return_delay']} µs")
+    print("\n  id  joint                  servo          dir   offset    range [rad]"
+          "          v max   initial")
+    for j in s["joints"]:
+        lo, hi = j["range"]
+        print(f"  {j['id']:>2}  {j['name']:<22} {j['servo']:<14} {j['direction']:+d}  "
+              f"{j['offset']:+7.3f}  [{lo:+7.3f}, {hi:+7.3f}]  {j['max_velocity']:6.2f}  "
+              f"{j['initial']:+7.3f}")
+    for name in s["passive"]:
+        print(f"   -  {name:<22} passive")
+    if s["contacts"]:
+        print("\n  contact        frame              mu    active  corners  sole area")
+        for c in s["contacts"]:
+            print(f"  {c['name']:<14} {c['frame']:<18} {c['mu']:<5g} {str(c['active']):<7} "
+                  f"{len(c['polygon']):>7}  {c['area'] * 1e4:7.1f} cm²")
+        print(f"\nsupport polygon of the active contacts: {len(s['support_polygon'])} corners, "
+              f"{s['support_area'] * 1e4:.1f} cm²")
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    robot = load_robot(args.config)
+    summary = robot_summary(robot)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        _print_summary(summary)
+    return 0
+
+
+def cmd_config_reference(args: argparse.Namespace) -> int:
+    from robotd.config.schema import RobotConfig
+    from robotd.schema import reference
+
+    print("| key | type | unit | default | meaning |\n|---|---|---|---|---|")
+    for key, tp, unit, default, doc in reference(RobotConfig):
+        print(f"| `{key}` | {tp} | {unit} | {default.replace('|', '/')} | {doc} |")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="robotd", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("check", help="validate a robot config and print its summary")
+    p.add_argument("config", help="robot YAML file")
+    p.add_argument("--json", action="store_true", help="one JSON object instead of text")
+    p.set_defaults(func=cmd_check)
+    p = sub.add_parser("config-reference", help="print the config reference (Markdown)")
+    p.set_defaults(func=cmd_config_reference)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except UserError as exc:
+        for line in exc.lines:
+            print(line, file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:  # `robotd check … | head`
+        sys.stderr.close()
+        return 0

@@ -1,0 +1,151 @@
+"""Load a robot config: structure, then every cross-check that needs no Pinocchio model."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from robotd.bus.servo_model import ServoModel, find_servo_model, servo_models
+from robotd.config.schema import ContactSpec, RobotConfig
+from robotd.schema import INVALID, parse
+from robotd.yamlio import Source, load_yaml
+
+# Baud rates a Dynamixel bus can run at, by protocol (from the servos' Baud Rate codes).
+_P2_BAUDS = {9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000}
+_P1_BAUDS = {9600, 19200, 57600, 115200, 200_000, 250_000, 400_000, 500_000, 1_000_000,
+             2_250_000, 2_500_000, 3_000_000}
+
+
+@dataclass
+class LoadedConfig:
+    config: RobotConfig
+    src: Source
+    servos: dict[str, ServoModel]  # joint name → servo model (joints with a known model only)
+    polygons: dict[str, np.ndarray]  # contact name → K×2 sole corners, counter-clockwise
+
+    @property
+    def base_dir(self) -> Path:
+        return self.src.path.parent
+
+    def resolve(self, relative: str) -> Path:
+        return (self.base_dir / relative).resolve()
+
+
+def load_config(path: str | Path) -> LoadedConfig:
+    """Parse and check a config. Problems are recorded on `.src` (not raised): the model checks
+    add theirs, and `load_robot` raises them all at once."""
+    src = load_yaml(path)
+    cfg = parse(RobotConfig, src.data, (), src)
+    if cfg is INVALID:
+        src.raise_if_problems()
+    loaded = LoadedConfig(cfg, src, {}, {})
+    _check_model_source(loaded)
+    _check_joints(loaded)
+    _check_bus(loaded)
+    for name, contact in cfg.contacts.items():
+        poly = _contact_polygon(contact, ("contacts", name), src)
+        if poly is not None:
+            loaded.polygons[name] = poly
+    if cfg.choreography is not None and not loaded.resolve(cfg.choreography).is_file():
+        src.problem(("choreography",), "file not found", cfg.choreography,
+                    f"a file relative to {src.path.parent}")
+    return loaded
+
+
+def _check_model_source(loaded: LoadedConfig) -> None:
+    model, src = loaded.config.model, loaded.src
+    if model is None:
+        return
+    if (model.urdf is None) == (model.links is None):
+        src.problem(("model",), "give exactly one of `urdf` and `links`",
+                    expected="model: {urdf: FILE} or model: {links: [...]}")
+    if model.urdf is not None and not loaded.resolve(model.urdf).is_file():
+        src.problem(("model", "urdf"), "file not found", model.urdf,
+                    f"a URDF file relative to {src.path.parent}")
+
+
+def _check_joints(loaded: LoadedConfig) -> None:
+    cfg, src = loaded.config, loaded.src
+    ids: dict[int, str] = {}
+    for name, j in cfg.joints.items():
+        path = ("joints", name)
+        if j.id is not None:
+            if j.id in ids:
+                src.problem(path + ("id",), f"servo id already used by joint {ids[j.id]!r}", j.id,
+                            "ids unique on the bus")
+            else:
+                ids[j.id] = name
+        servo = find_servo_model(j.servo) if j.servo is not None else None
+        if j.servo is not None and servo is None:
+            src.problem(path + ("servo",), "unknown servo model", j.servo,
+                        "one of " + ", ".join(servo_models()))
+        if servo is not None:
+            loaded.servos[name] = servo
+        if j.range is None:
+            continue
+        lo, hi = j.range
+        if not lo < hi:
+            src.problem(path + ("range",), "range not ordered", list(j.range), "[min, max], min < max")
+            continue
+        if servo is not None:
+            a, b = servo.reachable(j.direction, j.offset)
+            if lo < a - 1e-9 or hi > b + 1e-9:
+                src.problem(path + ("range",), f"outside what the {servo.name} can reach with "
+                            f"offset {j.offset:g} and direction {j.direction:+d}", list(j.range),
+                            f"within [{a:.4f}, {b:.4f}] rad")
+    for i, name in enumerate(cfg.passive):
+        if name in cfg.joints:
+            src.problem(("passive", i), "joint both passive and driven by a servo", name,
+                        "each joint either in `joints` or in `passive`")
+
+
+def _check_bus(loaded: LoadedConfig) -> None:
+    cfg, src = loaded.config, loaded.src
+    bus = cfg.bus
+    allowed = _P2_BAUDS if bus.protocol == 2.0 else _P1_BAUDS
+    if bus.baudrate not in allowed:
+        src.problem(("bus", "baudrate"), f"not a Protocol {bus.protocol} baud rate", bus.baudrate,
+                    "one of " + ", ".join(str(b) for b in sorted(allowed)))
+    if bus.return_delay % 2:
+        src.problem(("bus", "return_delay"), "not a multiple of 2 µs", bus.return_delay,
+                    "an even number of µs")
+    for name, servo in loaded.servos.items():
+        if servo.protocol != bus.protocol:
+            src.problem(("joints", name, "servo"), f"{servo.name} speaks Protocol "
+                        f"{servo.protocol}, the bus is set to {bus.protocol}", servo.name,
+                        f"a Protocol {bus.protocol} servo, or bus.protocol: {servo.protocol}")
+
+
+def _contact_polygon(contact: ContactSpec, path: tuple, src: Source) -> np.ndarray | None:
+    if (contact.polygon is None) == (contact.rectangle is None):
+        src.problem(path, "give exactly one of `polygon` and `rectangle`",
+                    expected="polygon: [[x, y], ...] or rectangle: {size: [lx, ly]}")
+        return None
+    if contact.rectangle is not None:
+        if contact.rectangle.size is None:
+            return None
+        (lx, ly), (cx, cy) = contact.rectangle.size, contact.rectangle.center
+        return np.array([[cx + sx * lx / 2, cy + sy * ly / 2]
+                         for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))])
+    return convex_polygon(np.array(contact.polygon, dtype=float), path + ("polygon",), src)
+
+
+def convex_polygon(pts: np.ndarray, path: tuple, src: Source) -> np.ndarray | None:
+    """Check that corners form a convex polygon (either winding); return them counter-clockwise."""
+    k = len(pts)
+    nxt = np.roll(pts, -1, axis=0)
+    edges = nxt - pts
+    e2 = np.roll(edges, -1, axis=0)
+    cross = edges[:, 0] * e2[:, 1] - edges[:, 1] * e2[:, 0]
+    dot = np.sum(edges * e2, axis=1)
+    turning = float(np.sum(np.arctan2(cross, dot)))  # ±2π once around for a simple polygon
+    area = 0.5 * float(np.sum(pts[:, 0] * nxt[:, 1] - nxt[:, 0] * pts[:, 1]))
+    same_side = np.all(cross >= -1e-12) or np.all(cross <= 1e-12)
+    if abs(area) < 1e-10 or not same_side or abs(abs(turning) - 2 * np.pi) > 1e-6:
+        src.problem(path, "sole polygon is not convex (or is degenerate)",
+                    [list(map(float, p)) for p in pts],
+                    f"{k} corners of a convex polygon with non-zero area, in order")
+        return None
+    return pts if area > 0 else pts[::-1].copy()

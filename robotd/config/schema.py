@@ -1,0 +1,174 @@
+"""The robot config file, one dataclass per mapping. Every key has a doc, unit and default; the
+README's config reference is generated from these (`robotd check --reference`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from robotd.schema import spec
+
+Vec2 = tuple[float, float]
+Vec3 = tuple[float, float, float]
+
+
+@dataclass
+class JointOrigin:
+    type: Literal["revolute", "prismatic", "fixed"] = spec(doc="joint type")
+    name: str | None = spec(None, doc="joint name (default: the child link's name)")
+    axis: Vec3 = spec((0.0, 0.0, 1.0), doc="joint axis in the joint frame (normalised)")
+    xyz: Vec3 = spec((0.0, 0.0, 0.0), unit="m", doc="joint frame origin in the parent link frame")
+    rpy: Vec3 = spec((0.0, 0.0, 0.0), unit="rad", doc="joint frame roll-pitch-yaw in the parent")
+    limit: Vec2 | None = spec(None, unit="rad or m",
+                              doc="model position limits [lower, upper] (default ±2π / ±1 m)")
+    max_velocity: float = spec(10.0, unit="rad/s or m/s", gt=0, doc="model velocity limit")
+    max_effort: float = spec(10.0, unit="N·m or N", gt=0, doc="model effort limit")
+
+
+@dataclass
+class LinkSpec:
+    name: str = spec(doc="link name (unique)")
+    parent: str | None = spec(None, doc="parent link; exactly one link (the root) has none")
+    joint: JointOrigin | None = spec(None, doc="joint to the parent (required unless root)")
+    mass: float = spec(0.0, unit="kg", ge=0, doc="link mass")
+    com: Vec3 = spec((0.0, 0.0, 0.0), unit="m", doc="centre of mass in the link frame")
+    inertia: tuple[float, float, float, float, float, float] = spec(
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), unit="kg·m²",
+        doc="rotational inertia about the CoM, link axes: [ixx, ixy, ixz, iyy, iyz, izz]")
+
+
+@dataclass
+class ModelSpec:
+    urdf: str | None = spec(None, doc="URDF file, relative to the config file (or give `links`)")
+    links: list[LinkSpec] | None = spec(None, doc="inline kinematic tree (or give `urdf`)")
+    fixed_base: bool = spec(False, doc="true for arms bolted down; false adds a free-flyer root")
+
+
+@dataclass
+class FrameSpec:
+    parent: str = spec(doc="link (body frame) the frame is fixed to")
+    xyz: Vec3 = spec((0.0, 0.0, 0.0), unit="m", doc="offset in the parent link frame")
+    rpy: Vec3 = spec((0.0, 0.0, 0.0), unit="rad", doc="orientation in the parent link frame")
+
+
+@dataclass
+class RectangleSpec:
+    size: Vec2 = spec(doc="sole length (frame x) and width (frame y)", unit="m", gt=0)
+    center: Vec2 = spec((0.0, 0.0), unit="m", doc="rectangle centre in the frame's xy plane")
+
+
+@dataclass
+class ContactSpec:
+    frame: str = spec(doc="frame whose xy plane is the sole (its z axis the sole normal)")
+    polygon: list[Vec2] | None = spec(None, unit="m", min_len=3,
+                                      doc="sole corners in the frame's xy plane (convex)")
+    rectangle: RectangleSpec | None = spec(None, doc="or a rectangular sole")
+    mu: float = spec(0.5, gt=0, doc="friction coefficient")
+    active: bool = spec(True, doc="in contact at start")
+
+
+@dataclass
+class JointSpec:
+    id: int = spec(doc="Dynamixel id", ge=0, le=252)
+    servo: str = spec(doc="servo model name, e.g. XM430-W350, XL330-M288, MX-28(2.0), AX-12A")
+    range: Vec2 = spec(unit="rad", doc="allowed joint range [min, max] (goals never leave it)")
+    direction: Literal[1, -1] = spec(1, doc="+1 when servo ticks grow with the joint angle")
+    offset: float = spec(0.0, unit="rad", doc="joint angle at the servo's centre tick")
+    max_velocity: float | None = spec(None, unit="rad/s", gt=0,
+                                      doc="joint speed limit (default: the servo's no-load speed)")
+
+
+@dataclass
+class BusSpec:
+    port: str = spec("/dev/ttyUSB0", doc="serial device of the USB adapter")
+    baudrate: int = spec(1_000_000, unit="bit/s", doc="bus baud rate (must be one the servos use)")
+    protocol: Literal[1.0, 2.0] = spec(2.0, doc="Dynamixel protocol version")
+    latency_timer: int = spec(1, unit="ms", ge=0, le=255,
+                              doc="USB adapter latency timer expected (warned above 1 ms)")
+    return_delay: int = spec(0, unit="µs", ge=0, le=508,
+                             doc="Return Delay Time written at start-up (multiples of 2 µs)")
+
+
+@dataclass
+class GainSpec:
+    kp: float = spec(unit="1/s²", ge=0, doc="position feedback gain")
+    kd: float = spec(unit="1/s", ge=0, doc="velocity feedback gain")
+
+
+def _gains(kp: float, kd: float):  # noqa: ANN202 - a default factory
+    return lambda: GainSpec(kp, kd)
+
+
+@dataclass
+class GainsSpec:
+    contact: GainSpec = spec(doc="contact rows (feet held in place)", factory=_gains(100.0, 10.0))
+    track: GainSpec = spec(doc="default for choreography tracks", factory=_gains(100.0, 20.0))
+    com: GainSpec = spec(doc="centre-of-mass track", factory=_gains(50.0, 14.0))
+    posture: GainSpec = spec(doc="posture level (joints toward nominal)", factory=_gains(25.0, 10.0))
+    joint_limit: GainSpec = spec(doc="rows that stop a joint at its range bound",
+                                 factory=_gains(400.0, 40.0))
+
+
+@dataclass
+class BalanceSpec:
+    com_weight: float = spec(3.0, ge=0, doc="weight of the horizontal CoM track (hand = 1)")
+    posture_weight: float = spec(0.2, ge=0, doc="weight of the posture level")
+    capture_margin: float = spec(0.015, unit="m", ge=0,
+                                 doc="capture point kept this far inside the support polygon")
+    capture_target: float = spec(0.030, unit="m", ge=0,
+                                 doc="steering target of the capture point inside the polygon")
+    capture_gain: float = spec(1.5, ge=0, doc="capture-point steering gain k")
+
+
+@dataclass
+class StartSpec:
+    ramp_velocity: float = spec(0.5, unit="rad/s", gt=0,
+                                doc="joint speed of the ramp from the present to the initial pose")
+    ramp_timeout: float = spec(20.0, unit="s", gt=0, doc="longest allowed start-up ramp")
+
+
+@dataclass
+class StopSpec:
+    action: Literal["rest", "hold"] = spec("rest", doc="ramp to rest_posture, or hold the pose")
+    torque: Literal["off", "keep"] = spec("off", doc="torque after stopping")
+    rest_posture: dict[str, float] | None = spec(None, unit="rad",
+                                                 doc="joint → angle (default: nominal_posture)")
+    timeout: float = spec(10.0, unit="s", gt=0, doc="longest allowed stop")
+
+
+@dataclass
+class FaultSpec:
+    reply_window: float = spec(0.1, unit="s", gt=0,
+                               doc="missing servo replies for this long → faulted")
+    action: Literal["hold", "torque_off"] = spec("hold", doc="what a fault does to the servos")
+
+
+@dataclass
+class ControlSpec:
+    rate_hz: float = spec(200.0, unit="Hz", ge=1, le=2000, doc="control loop rate")
+    read_every: int = spec(1, ge=1, le=1000, doc="read present positions every k ticks")
+    nullspace_damping: float = spec(2.0, unit="1/s", ge=0, doc="K_D damping the null space")
+    sr_k0: float = spec(0.01, ge=0, doc="SR-inverse damping k0")
+    sr_w0: float = spec(0.001, gt=0, doc="SR-inverse manipulability threshold w0")
+    gains: GainsSpec = spec(doc="feedback gains", factory=GainsSpec)
+    balance: BalanceSpec = spec(doc="balance (CoM, posture, capture point)", factory=BalanceSpec)
+    nominal_posture: dict[str, float] = spec(
+        unit="rad", factory=dict,
+        doc="joint → angle of the standing pose (others 0, or the range centre if 0 is outside)")
+    start: StartSpec = spec(doc="start-up behaviour", factory=StartSpec)
+    stop: StopSpec = spec(doc="stop behaviour", factory=StopSpec)
+    fault: FaultSpec = spec(doc="fault handling", factory=FaultSpec)
+
+
+@dataclass
+class RobotConfig:
+    name: str = spec(doc="robot name")
+    model: ModelSpec = spec(doc="kinematics and inertia: `urdf` or inline `links`")
+    joints: dict[str, JointSpec] = spec(doc="actuated joint (model name) → servo", factory=dict)
+    passive: list[str] = spec(doc="model joints with no servo", factory=list)
+    frames: dict[str, FrameSpec] = spec(doc="extra operational frames (hands, soles)",
+                                        factory=dict)
+    contacts: dict[str, ContactSpec] = spec(doc="named contacts (soles)", factory=dict)
+    bus: BusSpec = spec(doc="Dynamixel bus", factory=BusSpec)
+    control: ControlSpec = spec(doc="loop and solver settings", factory=ControlSpec)
+    choreography: str | None = spec(None, doc="default choreography file, relative to the config")

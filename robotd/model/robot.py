@@ -1,0 +1,216 @@
+"""`Robot`: everything the solver, loop and bus need from one config, validated."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from robotd.bus.servo_model import ServoModel
+from robotd.config.load import LoadedConfig, load_config
+from robotd.config.schema import RobotConfig
+from robotd.model.build import build_model
+
+_FRAME_PREFERENCE = (pin.FrameType.OP_FRAME, pin.FrameType.BODY, pin.FrameType.JOINT,
+                     pin.FrameType.FIXED_JOINT)
+
+
+@dataclass(frozen=True)
+class Joint:
+    """An actuated (or passive) 1-DoF model joint and the servo behind it."""
+
+    name: str
+    idx_q: int
+    idx_v: int
+    lower: float  # configured range [rad]; goals never leave it
+    upper: float
+    max_velocity: float  # rad/s
+    servo: ServoModel | None  # None for passive joints
+    id: int | None
+    direction: int = 1
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class Contact:
+    name: str
+    frame: str
+    frame_id: int
+    polygon: np.ndarray  # K×2 corners in the frame's xy plane, counter-clockwise [m]
+    mu: float
+    active: bool
+
+
+@dataclass
+class Robot:
+    name: str
+    path: Path
+    config: RobotConfig
+    model: pin.Model
+    joints: list[Joint]  # actuated joints, in model order
+    passive: list[Joint]
+    contacts: list[Contact]
+    q0: np.ndarray  # initial pose: nominal posture, active soles on the ground z = 0
+    fixed_base: bool
+
+    @property
+    def mass(self) -> float:
+        return float(sum(inertia.mass for inertia in self.model.inertias))
+
+    def com(self, q: np.ndarray | None = None) -> np.ndarray:
+        data = self.model.createData()
+        return pin.centerOfMass(self.model, data, self.q0 if q is None else q).copy()
+
+    def frame_id(self, name: str) -> int:
+        return find_frame(self.model, name)
+
+    def joint(self, name: str) -> Joint:
+        return next(j for j in self.joints + self.passive if j.name == name)
+
+
+def sole_corners(data: pin.Data, contact: Contact) -> np.ndarray:
+    """World coordinates (K×3) of a contact's sole corners; frame placements must be current."""
+    placement = data.oMf[contact.frame_id]
+    local = np.column_stack([contact.polygon, np.zeros(len(contact.polygon))])
+    return local @ placement.rotation.T + placement.translation
+
+
+def find_frame(model: pin.Model, name: str) -> int:
+    """Frame id by name, preferring operational and body frames over joint frames; -1 if none."""
+    for ftype in _FRAME_PREFERENCE:
+        if model.existFrame(name, ftype):
+            return model.getFrameId(name, ftype)
+    return -1
+
+
+def load_robot(path: str | Path) -> Robot:
+    """Load, validate and build a robot. Raises ConfigError with every problem of the file."""
+    loaded = load_config(path)
+    model = build_model(loaded)
+    robot = _assemble(loaded, model) if model is not None else None
+    loaded.src.raise_if_problems()
+    assert robot is not None
+    return robot
+
+
+def _assemble(loaded: LoadedConfig, model: pin.Model) -> Robot | None:
+    cfg, src = loaded.config, loaded.src
+    start_problems = len(src.problems)
+    free = not cfg.model.fixed_base
+    by_name = {model.names[j]: j for j in range(1 if not free else 2, model.njoints)}
+    joints: list[Joint] = []
+    passive: list[Joint] = []
+    for name, spec in cfg.joints.items():
+        if name not in by_name:
+            src.problem(("joints", name), "no such joint in the model", name,
+                        "one of " + ", ".join(by_name))
+    for i, name in enumerate(cfg.passive):
+        if name not in by_name:
+            src.problem(("passive", i), "no such joint in the model", name,
+                        "one of " + ", ".join(by_name))
+    for name, jid in by_name.items():
+        jm = model.joints[jid]
+        if jm.nq != 1 or jm.nv != 1:
+            src.problem(("model",), f"joint {name!r} has nq={jm.nq}, nv={jm.nv}",
+                        expected="revolute or prismatic joints (URDF continuous joints are not "
+                        "supported: give them limits)")
+            continue
+        lo_m, hi_m = float(model.lowerPositionLimit[jm.idx_q]), float(
+            model.upperPositionLimit[jm.idx_q])
+        spec = cfg.joints.get(name)
+        if spec is None:
+            if name not in cfg.passive:
+                src.problem(("joints",), f"model joint {name!r} has no servo", name,
+                            "an entry under `joints`, or the name listed in `passive`")
+            passive.append(Joint(name, jm.idx_q, jm.idx_v, lo_m, hi_m,
+                                 float(model.velocityLimit[jm.idx_v]), None, None))
+            continue
+        if spec.range is None or spec.range[0] >= spec.range[1]:
+            continue
+        lo, hi = spec.range
+        if lo < lo_m - 1e-9 or hi > hi_m + 1e-9:
+            src.problem(("joints", name, "range"), "outside the model's joint limits",
+                        list(spec.range), f"within [{lo_m:.4f}, {hi_m:.4f}]")
+        servo = loaded.servos.get(name)
+        vmax = spec.max_velocity if spec.max_velocity is not None else (
+            servo.max_speed if servo is not None else float(model.velocityLimit[jm.idx_v]))
+        joints.append(Joint(name, jm.idx_q, jm.idx_v, lo, hi, vmax, servo, spec.id,
+                            spec.direction, spec.offset))
+    joints.sort(key=lambda j: j.idx_v)
+
+    for name, frame in cfg.frames.items():
+        path = ("frames", name)
+        if frame.parent is None:
+            continue
+        if find_frame(model, name) >= 0:
+            src.problem(path, "a frame of that name is already in the model", name,
+                        "a new frame name")
+            continue
+        parent = find_frame(model, frame.parent)
+        if parent < 0 or model.frames[parent].type != pin.FrameType.BODY:
+            src.problem(path + ("parent",), "no such link in the model", frame.parent,
+                        "a link name")
+            continue
+        pf = model.frames[parent]
+        placement = pf.placement * pin.SE3(pin.rpy.rpyToMatrix(np.array(frame.rpy)),
+                                           np.array(frame.xyz))
+        model.addFrame(pin.Frame(name, pf.parentJoint, parent, placement,
+                                 pin.FrameType.OP_FRAME))
+
+    contacts = []
+    for name, spec in cfg.contacts.items():
+        if spec.frame is None:
+            continue
+        fid = find_frame(model, spec.frame)
+        if fid < 0:
+            src.problem(("contacts", name, "frame"), "no such frame", spec.frame,
+                        "a link or a frame defined under `frames`")
+            continue
+        if name in loaded.polygons:
+            contacts.append(Contact(name, spec.frame, fid, loaded.polygons[name], spec.mu,
+                                    spec.active))
+    if free and cfg.contacts and not any(c.active for c in cfg.contacts.values()):
+        src.problem(("contacts",), "no contact is active at start", expected="at least one "
+                    "`active: true` contact for a floating-base robot")
+
+    q0 = _initial_pose(loaded, model, joints, contacts, free)
+    if len(src.problems) > start_problems or q0 is None:
+        return None
+    return Robot(cfg.name, src.path, cfg, model, joints, passive, contacts, q0, not free)
+
+
+def _initial_pose(loaded: LoadedConfig, model: pin.Model, joints: list[Joint],
+                  contacts: list[Contact], free: bool) -> np.ndarray | None:
+    cfg, src = loaded.config, loaded.src
+    q = pin.neutral(model)
+    known = {j.name: j for j in joints}
+    for j in joints:
+        q[j.idx_q] = 0.0 if j.lower <= 0.0 <= j.upper else 0.5 * (j.lower + j.upper)
+    for name, angle in cfg.control.nominal_posture.items():
+        path = ("control", "nominal_posture", name)
+        j = known.get(name)
+        if j is None:
+            src.problem(path, "not an actuated joint", name, "a name under `joints`")
+        elif not j.lower <= angle <= j.upper:
+            src.problem(path, "outside the joint's range", angle,
+                        f"within [{j.lower:g}, {j.upper:g}] rad")
+        else:
+            q[j.idx_q] = angle
+    rest = cfg.control.stop.rest_posture or {}
+    for name, angle in rest.items():
+        path = ("control", "stop", "rest_posture", name)
+        j = known.get(name)
+        if j is None:
+            src.problem(path, "not an actuated joint", name, "a name under `joints`")
+        elif not j.lower <= angle <= j.upper:
+            src.problem(path, "outside the joint's range", angle,
+                        f"within [{j.lower:g}, {j.upper:g}] rad")
+    active = [c for c in contacts if c.active]
+    if free and active:
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, q)
+        lowest = min(float(np.min(sole_corners(data, c)[:, 2])) for c in active)
+        q[2] -= lowest
+    return q

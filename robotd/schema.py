@@ -1,0 +1,282 @@
+"""Typed YAML → dataclass validation that reports every problem at once.
+
+Config and choreography files are described by dataclasses whose fields carry their doc, unit and
+bounds (`spec`). `parse` walks the raw YAML against them and records each problem on the `Source`
+with its line and key path instead of stopping at the first; a field that fails falls back to its
+default (or None) so that checks further on can still run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import types
+import typing
+from dataclasses import MISSING, dataclass
+from typing import Any, Literal, get_args, get_origin
+
+from robotd.yamlio import KeyPath, Source
+
+
+class _Invalid:
+    def __repr__(self) -> str:
+        return "INVALID"
+
+
+INVALID: Any = _Invalid()
+
+
+def spec(default: Any = MISSING, *, doc: str, unit: str = "", ge: float | None = None,
+         gt: float | None = None, le: float | None = None, lt: float | None = None,
+         min_len: int | None = None, factory: Any = MISSING) -> Any:
+    """A dataclass field with its documentation and bounds (checked by `parse`)."""
+    meta = {"doc": doc, "unit": unit, "ge": ge, "gt": gt, "le": le, "lt": lt, "min_len": min_len}
+    if factory is not MISSING:
+        return dataclasses.field(default_factory=factory, metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class _Ctx:
+    src: Source
+
+
+_HINTS: dict[type, dict[str, Any]] = {}
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    if cls not in _HINTS:
+        _HINTS[cls] = typing.get_type_hints(cls)
+    return _HINTS[cls]
+
+
+def describe(tp: Any) -> str:
+    """How a type is described to a user in 'expected …'."""
+    origin, args = get_origin(tp), get_args(tp)
+    if tp is float:
+        return "a number"
+    if tp is int:
+        return "an integer"
+    if tp is bool:
+        return "true or false"
+    if tp is str:
+        return "a string"
+    if origin is Literal:
+        return "one of " + ", ".join(repr(a) for a in args)
+    if origin in (typing.Union, types.UnionType):
+        inner = [describe(a) for a in args if a is not type(None)]
+        return " or ".join(inner) + (" or null" if type(None) in args else "")
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"a list of {_plural(args[0])}"
+        return f"a list of {len(args)} {_plural(args[0])}"
+    if origin is list:
+        return f"a list of {_plural(args[0])}"
+    if origin is dict:
+        return f"a mapping of names to {_plural(args[1])}"
+    if dataclasses.is_dataclass(tp):
+        return "a mapping with keys " + ", ".join(f.name for f in dataclasses.fields(tp))
+    return getattr(tp, "__name__", str(tp))
+
+
+def _plural(tp: Any) -> str:
+    d = describe(tp)
+    for article in ("a ", "an "):
+        if d.startswith(article):
+            d = d[len(article):]
+            return d if d.endswith("s") else (d[:-1] + "ies" if d.endswith("y") else d + "s")
+    return d
+
+
+def _bounds(meta: dict, value: float, path: KeyPath, src: Source) -> bool:
+    unit = f" {meta['unit']}" if meta.get("unit") else ""
+    checks = [("ge", lambda b: value >= b, "≥"), ("gt", lambda b: value > b, ">"),
+              ("le", lambda b: value <= b, "≤"), ("lt", lambda b: value < b, "<")]
+    for key, ok, sym in checks:
+        bound = meta.get(key)
+        if bound is not None and not ok(bound):
+            src.problem(path, "out of range", value, f"a value {sym} {bound:g}{unit}")
+            return False
+    return True
+
+
+def parse_value(tp: Any, raw: Any, path: KeyPath, src: Source, meta: dict | None = None) -> Any:
+    """Convert `raw` to type `tp`, recording problems on `src`. Returns INVALID on failure."""
+    meta = meta or {}
+    origin, args = get_origin(tp), get_args(tp)
+    if tp is Any:
+        return raw
+    if origin in (typing.Union, types.UnionType):
+        if raw is None and type(None) in args:
+            return None
+        options = [a for a in args if a is not type(None)]
+        if len(options) == 1:
+            return parse_value(options[0], raw, path, src, meta)
+        for option in options:  # first option whose shape matches
+            if _shape_matches(option, raw):
+                return parse_value(option, raw, path, src, meta)
+        src.problem(path, "wrong type", raw, describe(tp))
+        return INVALID
+    if origin is Literal:
+        if isinstance(raw, int) and not isinstance(raw, bool) and all(
+                isinstance(a, float) for a in args):
+            raw = float(raw)  # `protocol: 2` means 2.0
+        if raw in args and type(raw) in {type(a) for a in args}:
+            return raw
+        src.problem(path, "not an allowed value", raw, describe(tp))
+        return INVALID
+    if tp is bool:
+        if isinstance(raw, bool):
+            return raw
+        src.problem(path, "wrong type", raw, "true or false")
+        return INVALID
+    if tp is int:
+        if isinstance(raw, int) and not isinstance(raw, bool):
+            return raw if _bounds(meta, raw, path, src) else INVALID
+        src.problem(path, "wrong type", raw, "an integer")
+        return INVALID
+    if tp is float:
+        if isinstance(raw, int | float) and not isinstance(raw, bool):
+            value = float(raw)
+            if not math.isfinite(value):
+                src.problem(path, "must be finite", raw, "a finite number")
+                return INVALID
+            return value if _bounds(meta, value, path, src) else INVALID
+        src.problem(path, "wrong type", raw, "a number")
+        return INVALID
+    if tp is str:
+        if isinstance(raw, str) and raw.strip():
+            return raw
+        src.problem(path, "wrong type" if not isinstance(raw, str) else "empty", raw, "a string")
+        return INVALID
+    if origin in (tuple, list):
+        if not isinstance(raw, list):
+            src.problem(path, "wrong type", raw, describe(tp))
+            return INVALID
+        fixed = origin is tuple and not (len(args) == 2 and args[1] is Ellipsis)
+        if fixed and len(raw) != len(args):
+            src.problem(path, "wrong length", raw, describe(tp))
+            return INVALID
+        if meta.get("min_len") is not None and len(raw) < meta["min_len"]:
+            src.problem(path, "too few items", raw, f"at least {meta['min_len']}")
+            return INVALID
+        item_types = args if fixed else [args[0]] * len(raw)
+        elem_meta = {k: v for k, v in meta.items() if k != "min_len"}
+        out = [parse_value(t, r, path + (i,), src, elem_meta)
+               for i, (t, r) in enumerate(zip(item_types, raw, strict=True))]
+        if any(o is INVALID for o in out):
+            return INVALID
+        return tuple(out) if origin is tuple else out
+    if origin is dict:
+        if raw is None:
+            return {}
+        if not isinstance(raw, dict):
+            src.problem(path, "wrong type", raw, describe(tp))
+            return INVALID
+        out = {}
+        ok = True
+        for key, value in raw.items():
+            if not isinstance(key, str):
+                src.problem(path + (str(key),), "names must be strings", key, "a string")
+                ok = False
+                continue
+            parsed = parse_value(args[1], value, path + (key,), src, meta)
+            ok &= parsed is not INVALID
+            out[key] = parsed
+        return out if ok else {k: v for k, v in out.items() if v is not INVALID}
+    if dataclasses.is_dataclass(tp):
+        return parse(tp, raw, path, src)
+    raise TypeError(f"schema type not supported: {tp!r}")
+
+
+def _shape_matches(tp: Any, raw: Any) -> bool:
+    origin = get_origin(tp)
+    if dataclasses.is_dataclass(tp) or origin is dict:
+        return isinstance(raw, dict)
+    if origin in (list, tuple):
+        return isinstance(raw, list)
+    if tp is str:
+        return isinstance(raw, str)
+    if tp in (int, float):
+        return isinstance(raw, int | float) and not isinstance(raw, bool)
+    return tp is bool and isinstance(raw, bool)
+
+
+def parse(cls: type, raw: Any, path: KeyPath, src: Source) -> Any:
+    """Build dataclass `cls` from a YAML mapping. Unknown keys and missing required keys are errors;
+    a field that fails validation takes its default (None when required) and the problem is kept."""
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        src.problem(path, "wrong type", raw, "a mapping")
+        return INVALID
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    for key in raw:
+        if key not in fields:
+            close = difflib.get_close_matches(str(key), list(fields), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            src.problem(path + (str(key),), "unknown key", key,
+                        "one of " + ", ".join(fields) + hint)
+    hints = _hints(cls)
+    values: dict[str, Any] = {}
+    for name, f in fields.items():
+        if name in raw:
+            value = parse_value(hints[name], raw[name], path + (name,), src, dict(f.metadata))
+            if value is not INVALID:
+                values[name] = value
+                continue
+        elif f.default is MISSING and f.default_factory is MISSING:
+            src.problem(path + (name,), "missing required key",
+                        expected=f"{describe(hints[name])}: {f.metadata.get('doc', '')}")
+        if f.default is not MISSING:
+            values[name] = f.default
+        elif f.default_factory is not MISSING:
+            values[name] = f.default_factory()
+        else:
+            values[name] = None
+    obj = cls(**values)
+    return obj
+
+
+def reference(cls: type, prefix: str = "") -> list[tuple[str, str, str, str, str]]:
+    """Rows (key path, type, unit, default, doc) documenting every key of `cls`, for the README."""
+    rows = []
+    hints = _hints(cls)
+    for f in dataclasses.fields(cls):
+        tp = hints[f.name]
+        key = f"{prefix}{f.name}"
+        if f.default is not MISSING:
+            default = "—" if f.default is None else repr(f.default)
+        elif f.default_factory is not MISSING:
+            default = repr(f.default_factory())
+        else:
+            default = "required"
+        inner = _inner_dataclass(tp)
+        rows.append((key, describe(tp) if inner is None else "mapping", f.metadata.get("unit", ""),
+                     default, f.metadata.get("doc", "")))
+        if inner is not None:
+            sub_prefix = key + (".<name>." if get_origin(_strip_optional(tp)) is dict else
+                                "[]." if get_origin(_strip_optional(tp)) is list else ".")
+            rows.extend(reference(inner, sub_prefix))
+    return rows
+
+
+def _strip_optional(tp: Any) -> Any:
+    if get_origin(tp) in (typing.Union, types.UnionType):
+        options = [a for a in get_args(tp) if a is not type(None)]
+        if len(options) == 1:
+            return options[0]
+    return tp
+
+
+def _inner_dataclass(tp: Any) -> type | None:
+    tp = _strip_optional(tp)
+    if dataclasses.is_dataclass(tp):
+        return tp  # type: ignore[return-value]
+    origin, args = get_origin(tp), get_args(tp)
+    if origin is dict and dataclasses.is_dataclass(args[1]):
+        return args[1]
+    if origin is list and dataclasses.is_dataclass(args[0]):
+        return args[0]
+    return None
