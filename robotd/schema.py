@@ -212,10 +212,14 @@ def parse(cls: type, raw: Any, path: KeyPath, src: Source) -> Any:
         src.problem(path, "wrong type", raw, "a mapping")
         return INVALID
     fields = {f.name: f for f in dataclasses.fields(cls)}
+    misspelt: set[str] = set()  # fields a typo stands for: no second line saying they are missing
     for key in raw:
         if key not in fields:
-            close = difflib.get_close_matches(str(key), list(fields), n=1)
+            unused = [name for name in fields if name not in raw]
+            close = difflib.get_close_matches(str(key), unused, n=1) or \
+                difflib.get_close_matches(str(key), list(fields), n=1)
             hint = f"; did you mean {close[0]!r}?" if close else ""
+            misspelt.update(close)
             src.problem(path + (str(key),), "unknown key", key,
                         "one of " + ", ".join(fields) + hint)
     hints = _hints(cls)
@@ -226,7 +230,7 @@ def parse(cls: type, raw: Any, path: KeyPath, src: Source) -> Any:
             if value is not INVALID:
                 values[name] = value
                 continue
-        elif f.default is MISSING and f.default_factory is MISSING:
+        elif f.default is MISSING and f.default_factory is MISSING and name not in misspelt:
             src.problem(path + (name,), "missing required key",
                         expected=f"{describe(hints[name])}: {f.metadata.get('doc', '')}")
         if f.default is not MISSING:

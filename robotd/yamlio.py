@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import re
 
 import yaml
 
@@ -38,11 +37,18 @@ _Loader.add_implicit_resolver(
 KeyPath = tuple[str | int, ...]
 
 
+_PLAIN_KEY = re.compile(r"^[A-Za-z0-9_\-()]+$")
+
+
 def format_path(path: KeyPath) -> str:
+    """`joints.l_knee.range`, `model.links[3].mass`; odd keys quoted: `frames['my frame']`."""
     out = ""
     for p in path:
-        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
-    return out or "(top level)"
+        if isinstance(p, int) or not _PLAIN_KEY.match(p):
+            out += f"[{p!r}]" if isinstance(p, str) else f"[{p}]"
+        else:
+            out += f".{p}" if out else p
+    return out or "(top-level)"
 
 
 def short(value: Any, limit: int = 60) -> str:
@@ -60,6 +66,7 @@ class Source:
     data: Any
     lines: dict[KeyPath, int] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
+    failed: set[KeyPath] = field(default_factory=set)  # key paths that already have a problem
 
     def line(self, path: KeyPath) -> int:
         for n in range(len(path), -1, -1):
@@ -74,7 +81,13 @@ class Source:
         if expected:
             detail.append(f"expected {expected}")
         tail = f" ({', '.join(detail)})" if detail else ""
+        self.failed.add(path)
         self.problems.append(f"{self.path}:{self.line(path)}: {format_path(path)}: {message}{tail}")
+
+    def has_problem(self, path: KeyPath) -> bool:
+        """True when `path` or a key below it already has a problem (to avoid follow-on lines)."""
+        n = len(path)
+        return any(p[:n] == path for p in self.failed)
 
     def raise_if_problems(self) -> None:
         if self.problems:

@@ -58,7 +58,7 @@ def _check_model_source(loaded: LoadedConfig) -> None:
     model, src = loaded.config.model, loaded.src
     if model is None:
         return
-    if (model.urdf is None) == (model.links is None):
+    if (model.urdf is None) == (model.links is None) and not src.has_problem(("model",)):
         src.problem(("model",), "give exactly one of `urdf` and `links`",
                     expected="model: {urdf: FILE} or model: {links: [...]}")
     if model.urdf is not None and not loaded.resolve(model.urdf).is_file():
@@ -87,7 +87,8 @@ def _check_joints(loaded: LoadedConfig) -> None:
             continue
         lo, hi = j.range
         if not lo < hi:
-            src.problem(path + ("range",), "range not ordered", list(j.range), "[min, max], min < max")
+            src.problem(path + ("range",), "range not ordered", list(j.range),
+                        "[min, max], min < max")
             continue
         if servo is not None:
             a, b = servo.reachable(j.direction, j.offset)
@@ -120,6 +121,8 @@ def _check_bus(loaded: LoadedConfig) -> None:
 
 def _contact_polygon(contact: ContactSpec, path: tuple, src: Source) -> np.ndarray | None:
     if (contact.polygon is None) == (contact.rectangle is None):
+        if src.has_problem(path):
+            return None
         src.problem(path, "give exactly one of `polygon` and `rectangle`",
                     expected="polygon: [[x, y], ...] or rectangle: {size: [lx, ly]}")
         return None

@@ -16,9 +16,12 @@ Vec3 = tuple[float, float, float]
 class JointOrigin:
     type: Literal["revolute", "prismatic", "fixed"] = spec(doc="joint type")
     name: str | None = spec(None, doc="joint name (default: the child link's name)")
-    axis: Vec3 = spec((0.0, 0.0, 1.0), doc="joint axis in the joint frame (normalised)")
-    xyz: Vec3 = spec((0.0, 0.0, 0.0), unit="m", doc="joint frame origin in the parent link frame")
-    rpy: Vec3 = spec((0.0, 0.0, 0.0), unit="rad", doc="joint frame roll-pitch-yaw in the parent")
+    axis: Vec3 = spec((0.0, 0.0, 1.0), ge=-1e3, le=1e3,
+                      doc="joint axis in the joint frame (normalised)")
+    xyz: Vec3 = spec((0.0, 0.0, 0.0), unit="m", ge=-100, le=100,
+                     doc="joint frame origin in the parent link frame")
+    rpy: Vec3 = spec((0.0, 0.0, 0.0), unit="rad", ge=-7, le=7,
+                     doc="joint frame roll-pitch-yaw in the parent")
     limit: Vec2 | None = spec(None, unit="rad or m",
                               doc="model position limits [lower, upper] (default ±2π / ±1 m)")
     max_velocity: float = spec(10.0, unit="rad/s or m/s", gt=0, doc="model velocity limit")
@@ -30,10 +33,11 @@ class LinkSpec:
     name: str = spec(doc="link name (unique)")
     parent: str | None = spec(None, doc="parent link; exactly one link (the root) has none")
     joint: JointOrigin | None = spec(None, doc="joint to the parent (required unless root)")
-    mass: float = spec(0.0, unit="kg", ge=0, doc="link mass")
-    com: Vec3 = spec((0.0, 0.0, 0.0), unit="m", doc="centre of mass in the link frame")
+    mass: float = spec(0.0, unit="kg", ge=0, le=1e4, doc="link mass")
+    com: Vec3 = spec((0.0, 0.0, 0.0), unit="m", ge=-100, le=100,
+                     doc="centre of mass in the link frame")
     inertia: tuple[float, float, float, float, float, float] = spec(
-        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), unit="kg·m²",
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), unit="kg·m²", ge=-1e4, le=1e4,
         doc="rotational inertia about the CoM, link axes: [ixx, ixy, ixz, iyy, iyz, izz]")
 
 
@@ -47,20 +51,23 @@ class ModelSpec:
 @dataclass
 class FrameSpec:
     parent: str = spec(doc="link (body frame) the frame is fixed to")
-    xyz: Vec3 = spec((0.0, 0.0, 0.0), unit="m", doc="offset in the parent link frame")
-    rpy: Vec3 = spec((0.0, 0.0, 0.0), unit="rad", doc="orientation in the parent link frame")
+    xyz: Vec3 = spec((0.0, 0.0, 0.0), unit="m", ge=-100, le=100,
+                     doc="offset in the parent link frame")
+    rpy: Vec3 = spec((0.0, 0.0, 0.0), unit="rad", ge=-7, le=7,
+                     doc="orientation in the parent link frame")
 
 
 @dataclass
 class RectangleSpec:
-    size: Vec2 = spec(doc="sole length (frame x) and width (frame y)", unit="m", gt=0)
-    center: Vec2 = spec((0.0, 0.0), unit="m", doc="rectangle centre in the frame's xy plane")
+    size: Vec2 = spec(doc="sole length (frame x) and width (frame y)", unit="m", gt=0, le=10)
+    center: Vec2 = spec((0.0, 0.0), unit="m", ge=-10, le=10,
+                        doc="rectangle centre in the frame's xy plane")
 
 
 @dataclass
 class ContactSpec:
     frame: str = spec(doc="frame whose xy plane is the sole (its z axis the sole normal)")
-    polygon: list[Vec2] | None = spec(None, unit="m", min_len=3,
+    polygon: list[Vec2] | None = spec(None, unit="m", min_len=3, ge=-10, le=10,
                                       doc="sole corners in the frame's xy plane (convex)")
     rectangle: RectangleSpec | None = spec(None, doc="or a rectangular sole")
     mu: float = spec(0.5, gt=0, doc="friction coefficient")
@@ -71,9 +78,10 @@ class ContactSpec:
 class JointSpec:
     id: int = spec(doc="Dynamixel id", ge=0, le=252)
     servo: str = spec(doc="servo model name, e.g. XM430-W350, XL330-M288, MX-28(2.0), AX-12A")
-    range: Vec2 = spec(unit="rad", doc="allowed joint range [min, max] (goals never leave it)")
+    range: Vec2 = spec(unit="rad", ge=-100, le=100,
+                       doc="allowed joint range [min, max] (goals never leave it)")
     direction: Literal[1, -1] = spec(1, doc="+1 when servo ticks grow with the joint angle")
-    offset: float = spec(0.0, unit="rad", doc="joint angle at the servo's centre tick")
+    offset: float = spec(0.0, unit="rad", ge=-7, le=7, doc="joint angle at the servo's centre tick")
     max_velocity: float | None = spec(None, unit="rad/s", gt=0,
                                       doc="joint speed limit (default: the servo's no-load speed)")
 
@@ -104,7 +112,8 @@ class GainsSpec:
     contact: GainSpec = spec(doc="contact rows (feet held in place)", factory=_gains(100.0, 10.0))
     track: GainSpec = spec(doc="default for choreography tracks", factory=_gains(100.0, 20.0))
     com: GainSpec = spec(doc="centre-of-mass track", factory=_gains(50.0, 14.0))
-    posture: GainSpec = spec(doc="posture level (joints toward nominal)", factory=_gains(25.0, 10.0))
+    posture: GainSpec = spec(doc="posture level (joints toward nominal)",
+                             factory=_gains(25.0, 10.0))
     joint_limit: GainSpec = spec(doc="rows that stop a joint at its range bound",
                                  factory=_gains(400.0, 40.0))
 

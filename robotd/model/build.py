@@ -110,7 +110,6 @@ def _build_inline(links: list[LinkSpec], fixed_base: bool, src: Source) -> pin.M
         return None
 
     model = pin.Model()
-    root = links[roots[0]]
     if fixed_base:
         root_joint, root_frame = 0, 0
     else:

@@ -102,7 +102,7 @@ def _assemble(loaded: LoadedConfig, model: pin.Model) -> Robot | None:
     by_name = {model.names[j]: j for j in range(1 if not free else 2, model.njoints)}
     joints: list[Joint] = []
     passive: list[Joint] = []
-    for name, spec in cfg.joints.items():
+    for name in cfg.joints:
         if name not in by_name:
             src.problem(("joints", name), "no such joint in the model", name,
                         "one of " + ", ".join(by_name))
@@ -191,6 +191,8 @@ def _initial_pose(loaded: LoadedConfig, model: pin.Model, joints: list[Joint],
     for name, angle in cfg.control.nominal_posture.items():
         path = ("control", "nominal_posture", name)
         j = known.get(name)
+        if j is None and name in cfg.joints:
+            continue  # the joint's own entry has a problem, already reported
         if j is None:
             src.problem(path, "not an actuated joint", name, "a name under `joints`")
         elif not j.lower <= angle <= j.upper:
@@ -202,6 +204,8 @@ def _initial_pose(loaded: LoadedConfig, model: pin.Model, joints: list[Joint],
     for name, angle in rest.items():
         path = ("control", "stop", "rest_posture", name)
         j = known.get(name)
+        if j is None and name in cfg.joints:
+            continue  # the joint's own entry has a problem, already reported
         if j is None:
             src.problem(path, "not an actuated joint", name, "a name under `joints`")
         elif not j.lower <= angle <= j.upper:

@@ -1,0 +1,68 @@
+"""Shared test helpers: paths, small configs, running the CLI as a user would."""
+
+from __future__ import annotations
+
+import copy
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+SHARED = ROOT.parent / "shared"
+OP3_URDF = SHARED / "robots" / "robotis_op3" / "urdf" / "robotis_op3.urdf"
+OP3_MJCF = SHARED / "robots" / "robotis_op3" / "mjcf" / "scene.xml"
+POPPY_URDF = SHARED / "robots" / "poppy_humanoid" / "urdf" / "poppy_humanoid.urdf"
+
+# A small floating robot: a body on two one-joint legs with rectangular feet.
+MINI = {
+    "name": "mini",
+    "model": {
+        "links": [
+            {"name": "body", "mass": 1.0, "com": [0, 0, 0.05],
+             "inertia": [0.01, 0, 0, 0.01, 0, 0.01]},
+            {"name": "l_leg", "parent": "body",
+             "joint": {"name": "l_hip", "type": "revolute", "axis": [0, 1, 0],
+                       "xyz": [0, 0.05, 0], "limit": [-2.0, 2.0]},
+             "mass": 0.2, "com": [0, 0, -0.1], "inertia": [0.001, 0, 0, 0.001, 0, 0.0001]},
+            {"name": "r_leg", "parent": "body",
+             "joint": {"name": "r_hip", "type": "revolute", "axis": [0, 1, 0],
+                       "xyz": [0, -0.05, 0], "limit": [-2.0, 2.0]},
+             "mass": 0.2, "com": [0, 0, -0.1], "inertia": [0.001, 0, 0, 0.001, 0, 0.0001]},
+        ],
+    },
+    "frames": {"l_sole": {"parent": "l_leg", "xyz": [0, 0, -0.2]},
+               "r_sole": {"parent": "r_leg", "xyz": [0, 0, -0.2]}},
+    "contacts": {"l_foot": {"frame": "l_sole", "rectangle": {"size": [0.1, 0.05]}, "mu": 0.5},
+                 "r_foot": {"frame": "r_sole", "polygon": [[0.05, -0.025], [0.05, 0.025],
+                                                          [-0.05, 0.025], [-0.05, -0.025]]}},
+    "joints": {"l_hip": {"id": 1, "servo": "XM430-W350", "range": [-1.0, 1.0]},
+               "r_hip": {"id": 2, "servo": "XM430-W350", "range": [-1.0, 1.0]}},
+    "control": {"rate_hz": 200},
+}
+
+
+@pytest.fixture
+def mini() -> dict:
+    return copy.deepcopy(MINI)
+
+
+def write_yaml(path: Path, data: dict) -> Path:
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def run_robotd(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
+    """`robotd ARGS` in a separate process, exactly as a user types it."""
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.run([sys.executable, "-m", "robotd", *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout, env=env, cwd=ROOT)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if not SHARED.is_dir():
+        raise pytest.UsageError(f"tests need ../shared beside the repository ({SHARED})")
