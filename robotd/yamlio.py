@@ -44,7 +44,7 @@ def format_path(path: KeyPath) -> str:
     """`joints.l_knee.range`, `model.links[3].mass`; odd keys quoted: `frames['my frame']`."""
     out = ""
     for p in path:
-        if isinstance(p, int) or not _PLAIN_KEY.match(p):
+        if isinstance(p, int) or not _PLAIN_KEY.fullmatch(p):
             out += f"[{p!r}]" if isinstance(p, str) else f"[{p}]"
         else:
             out += f".{p}" if out else p
