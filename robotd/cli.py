@@ -104,6 +104,53 @@ def cmd_config_reference(args: argparse.Namespace) -> int:
     return 0
 
 
+def _choreography(robot: Robot, path: str | None):
+    from pathlib import Path
+
+    from robotd.choreography import Choreography, load_choreography
+
+    if path is None and robot.config.choreography is not None:
+        path = str((robot.path.parent / robot.config.choreography).resolve())
+    if path is None:
+        return Choreography("stand", 5.0, [])
+    if not Path(path).is_file():
+        raise UserError(f"{path}: file not found")
+    return load_choreography(path, robot)
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    from robotd.generate import generate
+    from robotd.solver import SolverParams
+
+    robot = load_robot(args.config)
+    choreo = _choreography(robot, args.choreography)
+    if args.rate is not None and not 1 <= args.rate <= 2000:
+        raise UserError(f"--rate: out of range (got {args.rate:g}, expected 1 to 2000 Hz)")
+    if args.duration is not None and not 0 < args.duration <= 86400:
+        raise UserError(f"--duration: out of range (got {args.duration:g}, expected 0 < s ≤ 86400)")
+    params = SolverParams.from_robot(robot, args.rate, consistency=not args.no_consistency)
+    rec = generate(robot, choreo, params, args.duration)
+    rec.save(args.output)
+    valid, corrected = rec["valid"], rec["corrected"]
+    errors = rec["track_error"][-1]
+    print(f"{args.output}: {len(rec['t'])} ticks at {1 / params.dt:g} Hz, "
+          f"{choreo.name} on {robot.name}"
+          f"{' (no consistency)' if args.no_consistency else ''}")
+    print(f"  valid {int(valid.sum())}/{len(valid)} ticks, corrected {int(corrected.sum())}, "
+          f"min ZMP margin {1e3 * float(np.nanmin(rec['zmp_margin'])):.1f} mm")
+    for name, err in zip(rec["track_names"], errors, strict=True):
+        print(f"  final error {name:<14} {1e3 * err:8.2f} mm/mrad")
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from robotd.plot import plot_recording
+
+    for path in plot_recording(args.recording, args.output):
+        print(path)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="robotd", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -111,6 +158,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", help="robot YAML file")
     p.add_argument("--json", action="store_true", help="one JSON object instead of text")
     p.set_defaults(func=cmd_check)
+    p = sub.add_parser("generate", help="run a choreography offline into an NPZ file")
+    p.add_argument("config", help="robot YAML file")
+    p.add_argument("choreography", nargs="?", help="choreography YAML (default: the config's)")
+    p.add_argument("-o", "--output", required=True, help="output .npz")
+    p.add_argument("--rate", type=float, help="tick rate in Hz (default: control.rate_hz)")
+    p.add_argument("--duration", type=float, help="seconds (default: the choreography's)")
+    p.add_argument("--no-consistency", action="store_true",
+                   help="skip the consistency check and correction (kinematic-only baseline)")
+    p.set_defaults(func=cmd_generate)
+    p = sub.add_parser("plot", help="PNG figures of a recording")
+    p.add_argument("recording", help=".npz from generate, simulate or record")
+    p.add_argument("-o", "--output", required=True, help="output directory")
+    p.set_defaults(func=cmd_plot)
     p = sub.add_parser("config-reference", help="print the config reference (Markdown)")
     p.set_defaults(func=cmd_config_reference)
     return parser

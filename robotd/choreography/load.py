@@ -1,0 +1,171 @@
+"""Load and validate a choreography against a robot; build its tracks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from robotd.choreography.schema import ChoreographySpec, TrackSpec
+from robotd.config.schema import GainSpec
+from robotd.model.robot import Robot
+from robotd.schema import INVALID, parse
+from robotd.solver.trajectory import Trajectory
+from robotd.solver.tracks import (ComTrack, FrameOrientationTrack, FramePoseTrack,
+                                  FramePositionTrack, Gains, PostureTrack, Track)
+from robotd.yamlio import Source, load_yaml
+
+_DIMS = {"position": 3, "orientation": 3, "pose": 6, "com": 3, "com_xy": 2}
+
+
+@dataclass
+class ContactEvent:
+    t: float
+    contact: str
+    active: bool
+
+
+@dataclass
+class Choreography:
+    name: str
+    duration: float
+    tracks: list[Track]
+    events: list[ContactEvent] = field(default_factory=list)
+    balance: bool = True
+    path: Path | None = None
+
+
+def load_choreography(path: str | Path, robot: Robot) -> Choreography:
+    """Parse, check against `robot` and build. Raises ConfigError with every problem."""
+    src = load_yaml(path)
+    ch = parse(ChoreographySpec, src.data, (), src)
+    if ch is INVALID:
+        src.raise_if_problems()
+    tracks = []
+    for name, ts in ch.tracks.items():
+        track = _build_track(robot, name, ts, ("tracks", name), src)
+        if track is not None:
+            tracks.append(track)
+    contact_names = {c.name for c in robot.contacts}
+    events = []
+    for i, ev in enumerate(ch.contacts):
+        if ev.contact is not None and ev.contact not in contact_names:
+            src.problem(("contacts", i, "contact"), "no such contact in the robot config",
+                        ev.contact, "one of " + ", ".join(sorted(contact_names)))
+        elif ev.t is not None and ev.active is not None:
+            events.append(ContactEvent(ev.t, ev.contact, ev.active))
+    src.raise_if_problems()
+    end = max([t.trajectory.end for t in tracks] + [e.t for e in events] + [0.0])
+    duration = ch.duration if ch.duration is not None else end + ch.hold
+    return Choreography(ch.name or Path(path).stem, duration, tracks,
+                        sorted(events, key=lambda e: e.t), ch.balance, Path(path))
+
+
+def _gains(robot: Robot, ts: TrackSpec) -> Gains:
+    g = robot.config.control.gains
+    default: GainSpec = {"com": g.com, "com_xy": g.com, "posture": g.posture}.get(ts.kind, g.track)
+    chosen = ts.gains if ts.gains is not None and ts.gains.kp is not None else default
+    return Gains(chosen.kp, chosen.kd)
+
+
+def _keyframes(ts: TrackSpec, path: tuple, src: Source, dim: int | None,
+               robot: Robot) -> tuple[np.ndarray, np.ndarray, list[str]] | None:
+    times, values, joints = [], [], None
+    ok = True
+    for i, (t, value) in enumerate(ts.keyframes):
+        kp = path + ("keyframes", i)
+        if times and t <= times[-1]:
+            src.problem(kp + (0,), "keyframe times must increase", t, f"a time > {times[-1]:g} s")
+            ok = False
+        if t < 0:
+            src.problem(kp + (0,), "negative time", t, "t ≥ 0 s")
+            ok = False
+        times.append(t)
+        if ts.kind == "posture":
+            if not isinstance(value, dict) or not value:
+                src.problem(kp + (1,), "wrong type", value, "a mapping {joint: angle}")
+                ok = False
+                continue
+            names = list(value)
+            if joints is None:
+                joints = names
+            elif set(names) != set(joints):
+                src.problem(kp + (1,), "every posture keyframe must name the same joints", names,
+                            ", ".join(joints))
+                ok = False
+                continue
+            row = []
+            for jn in joints:
+                angle = value[jn]
+                known = {j.name: j for j in robot.joints}
+                if jn not in known:
+                    src.problem(kp + (1, jn), "not an actuated joint", jn, "a joint of the robot")
+                    ok = False
+                elif not isinstance(angle, int | float) or isinstance(angle, bool) or \
+                        not np.isfinite(angle):
+                    src.problem(kp + (1, jn), "wrong type", angle, "a finite angle in rad")
+                    ok = False
+                elif ts.values == "absolute" and not known[jn].lower <= angle <= known[jn].upper:
+                    src.problem(kp + (1, jn), "outside the joint's range", angle,
+                                f"within [{known[jn].lower:g}, {known[jn].upper:g}] rad")
+                    ok = False
+                row.append(float(angle) if isinstance(angle, int | float) else 0.0)
+            values.append(row)
+            continue
+        if not (isinstance(value, list) and len(value) == dim and all(
+                isinstance(x, int | float) and not isinstance(x, bool) and np.isfinite(x)
+                and abs(x) < 1e3 for x in value)):
+            src.problem(kp + (1,), "wrong value", value, f"a list of {dim} finite numbers "
+                        f"for a {ts.kind} track")
+            ok = False
+            continue
+        values.append([float(x) for x in value])
+    if not ok:
+        return None
+    return np.array(times), np.array(values), joints or []
+
+
+def _build_track(robot: Robot, name: str, ts: TrackSpec, path: tuple, src: Source
+                 ) -> Track | None:
+    if ts.keyframes is None:
+        return None
+    kind = ts.kind
+    fid = -1
+    if kind in ("position", "orientation", "pose"):
+        if ts.target is None:
+            src.problem(path + ("target",), "missing required key",
+                        expected=f"a frame name for a {kind} track")
+            return None
+        fid = robot.frame_id(ts.target)
+        if fid < 0:
+            src.problem(path + ("target",), "no such frame", ts.target,
+                        "a link or a frame defined in the robot config")
+            return None
+    elif ts.target is not None and not (kind.startswith("com") and ts.target == "com"):
+        src.problem(path + ("target",), f"a {kind} track takes no target frame", ts.target,
+                    "no `target` (or `com`)")
+        return None
+    parsed = _keyframes(ts, path, src, _DIMS.get(kind), robot)
+    if parsed is None:
+        return None
+    times, values, joints = parsed
+    if kind in ("orientation", "pose"):
+        cols = slice(0, 3) if kind == "orientation" else slice(3, 6)
+        values = values.copy()
+        values[:, cols] = np.array([pin.log3(pin.rpy.rpyToMatrix(*row)) for row in values[:, cols]])
+    traj = Trajectory(times, values, ts.interpolation)
+    kw = dict(priority=ts.priority, weight=ts.weight, gains=_gains(robot, ts),
+              relative=ts.values == "relative")
+    if kind == "position":
+        return FramePositionTrack(name, fid, traj, **kw)
+    if kind == "orientation":
+        return FrameOrientationTrack(name, fid, traj, **kw)
+    if kind == "pose":
+        return FramePoseTrack(name, fid, traj, **kw)
+    if kind in ("com", "com_xy"):
+        return ComTrack(name, traj, horizontal=kind == "com_xy", **kw)
+    by_name = {j.name: j for j in robot.joints}
+    return PostureTrack(name, [by_name[j].idx_q for j in joints],
+                        [by_name[j].idx_v for j in joints], robot.model.nv, traj, **kw)

@@ -1,0 +1,52 @@
+"""The choreography file: named tracks with keyframes, and a contact schedule."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from robotd.config.schema import GainSpec
+from robotd.schema import spec
+
+Kind = Literal["position", "orientation", "pose", "com", "com_xy", "posture"]
+
+
+@dataclass
+class TrackSpec:
+    keyframes: list[tuple[float, Any]] = spec(
+        doc="[t, value] pairs, t in s strictly increasing; value by kind: position/com [x, y, z] m, "
+            "com_xy [x, y] m, orientation [roll, pitch, yaw] rad, pose [x, y, z, roll, pitch, yaw], "
+            "posture {joint: angle} rad", min_len=1)
+    target: str | None = spec(None, doc="frame name (position/orientation/pose tracks)")
+    kind: Kind = spec("position", doc="what the track moves")
+    priority: Literal["high", "low", "posture"] = spec(
+        "low", doc="high: met exactly; low: best effort (SR-inverse); posture: the level beneath")
+    weight: float = spec(1.0, gt=0, le=1e3, doc="row weight within its priority level")
+    gains: GainSpec | None = spec(None, doc="feedback gains (default: the config's control.gains "
+                                            "track / com / posture)")
+    values: Literal["relative", "absolute"] = spec(
+        "relative", doc="relative: offsets from the value at the start (orientation: a rotation "
+                        "applied in world axes); absolute: world-frame values")
+    interpolation: Literal["quintic", "spline"] = spec(
+        "quintic", doc="quintic: minimum-jerk blend between keyframes (rest at each); spline: C² "
+                       "cubic spline through all keyframes")
+
+
+@dataclass
+class ContactEventSpec:
+    t: float = spec(doc="time of the event", unit="s", ge=0)
+    contact: str = spec(doc="contact name from the robot config")
+    active: bool = spec(doc="true: the contact becomes active (held where it is); false: released")
+
+
+@dataclass
+class ChoreographySpec:
+    name: str | None = spec(None, doc="choreography name (default: the file name)")
+    duration: float | None = spec(None, unit="s", gt=0, le=86400,
+                                  doc="length (default: last keyframe + hold)")
+    hold: float = spec(1.0, unit="s", ge=0, le=3600, doc="hold after the last keyframe")
+    balance: bool = spec(True, doc="add the default balance tracks (horizontal CoM held, posture "
+                                   "toward nominal) unless the file gives its own")
+    tracks: dict[str, TrackSpec] = spec(doc="tracks by name", factory=dict)
+    contacts: list[ContactEventSpec] = spec(doc="contact schedule (default: the config's active "
+                                                "contacts throughout)", factory=list)

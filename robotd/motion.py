@@ -1,0 +1,102 @@
+"""A choreography in motion: the state (t, q, v, active contacts) stepped tick by tick with the
+solver and the integrator. `robotd generate` runs it offline; the daemon runs the same object."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robotd.choreography import Choreography
+from robotd.model.robot import Robot
+from robotd.solver import Solution, SolverParams, State, Workspace, integrate, solve
+from robotd.solver.tracks import ComTrack, ContactTrack, Gains, PostureTrack, Track
+
+
+@dataclass
+class Tick:
+    t: float  # s, time of the state the solve started from
+    q: np.ndarray  # after integration and clamp
+    v: np.ndarray
+    solution: Solution
+    clamped: np.ndarray  # joints the clamp acted on
+
+    @property
+    def goals(self) -> np.ndarray:
+        return self.q  # indexed by the caller with the joints' idx_q
+
+
+def default_tracks(robot: Robot, tracks: list[Track]) -> list[Track]:
+    """The balance tracks METHOD.md calls for, unless the choreography has its own: the horizontal
+    CoM held where it starts (free-floating robots), and a posture level toward the start pose."""
+    out = []
+    c = robot.config.control
+    kinds = {type(t) for t in tracks}
+    if not robot.fixed_base and ComTrack not in kinds:
+        out.append(ComTrack("balance_com", horizontal=True, weight=c.balance.com_weight,
+                            gains=Gains(c.gains.com.kp, c.gains.com.kd)))
+    if not any(isinstance(t, PostureTrack) and t.priority == "posture" for t in tracks):
+        ws_idx = [(j.idx_q, j.idx_v) for j in robot.joints]
+        out.append(PostureTrack("posture", [i for i, _ in ws_idx], [i for _, i in ws_idx],
+                                robot.model.nv, priority="posture",
+                                weight=c.balance.posture_weight,
+                                gains=Gains(c.gains.posture.kp, c.gains.posture.kd)))
+    return out
+
+
+class Motion:
+    """Owns the state; `step()` advances one tick."""
+
+    def __init__(self, robot: Robot, choreography: Choreography, params: SolverParams,
+                 q: np.ndarray | None = None, v: np.ndarray | None = None):
+        self.robot = robot
+        self.params = params
+        self.ws = Workspace(robot)
+        self.choreography = choreography
+        self.q = (robot.q0 if q is None else q).copy()
+        self.v = np.zeros(robot.model.nv) if v is None else v.copy()
+        self.t = 0.0
+        g = robot.config.control.gains.contact
+        self._contact_gains = Gains(g.kp, g.kd)
+        self.tracks = list(choreography.tracks)
+        if choreography.balance:
+            self.tracks += default_tracks(robot, self.tracks)
+        kin = self.ws.kin.update(self.q, self.v)
+        for track in self.tracks:
+            track.bind(kin)
+        self.contacts: dict[str, ContactTrack] = {
+            c.name: ContactTrack.at_current_pose(c, kin, self._contact_gains)
+            for c in robot.contacts if c.active}
+        self._events = list(choreography.events)
+
+    @property
+    def names(self) -> list[str]:
+        """Track names in record order: tracks, then every contact of the robot."""
+        return [t.name for t in self.tracks] + [c.name for c in self.robot.contacts]
+
+    def track(self, name: str) -> Track:
+        return next(t for t in self.tracks if t.name == name)
+
+    def _apply_events(self) -> None:
+        while self._events and self._events[0].t <= self.t + 1e-12:
+            ev = self._events.pop(0)
+            contact = next(c for c in self.robot.contacts if c.name == ev.contact)
+            if ev.active and ev.contact not in self.contacts:
+                kin = self.ws.kin.update(self.q, self.v)
+                self.contacts[ev.contact] = ContactTrack.at_current_pose(contact, kin,
+                                                                         self._contact_gains)
+            elif not ev.active:
+                self.contacts.pop(ev.contact, None)
+
+    def step(self) -> Tick:
+        self._apply_events()
+        dt = self.params.dt
+        sol = solve(self.ws, State(self.t, self.q, self.v), self.tracks,
+                    list(self.contacts.values()), self.params)
+        t = self.t
+        if np.all(np.isfinite(sol.a)):
+            self.q, self.v, clamped = integrate(self.ws, self.q, self.v, sol.a, dt)
+        else:
+            clamped = np.zeros(len(self.ws.idx_q), dtype=bool)
+        self.t += dt
+        return Tick(t, self.q, self.v, sol, clamped)

@@ -1,0 +1,124 @@
+"""`robotd plot`: PNG figures of a recording, to see at a glance whether a motion was balanced."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from robotd.errors import UserError
+
+REQUIRED = ("t", "zmp", "polygon", "valid", "corrected", "goal", "joint_names", "joint_lower",
+            "joint_upper", "track_names", "track_error", "wrench")
+
+
+def _load(path: str | Path) -> dict:
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            data = {k: f[k] for k in f.files}
+    except FileNotFoundError:
+        raise UserError(f"{path}: file not found") from None
+    except (OSError, ValueError) as exc:
+        raise UserError(f"{path}: not a robotd recording ({exc})") from None
+    missing = [k for k in REQUIRED if k not in data]
+    if missing:
+        raise UserError(f"{path}: not a robotd recording (missing {', '.join(missing)})")
+    return data
+
+
+def plot_recording(path: str | Path, out_dir: str | Path) -> list[Path]:
+    try:
+        import matplotlib
+    except ImportError:
+        raise UserError("robotd plot needs matplotlib: pip install 'robotd[plot]'") from None
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = _load(path)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t = d["t"]
+    title = f"{d.get('robot', np.array('robot'))} · {d.get('choreography', np.array(''))}"
+    if "consistency" in d and not bool(d["consistency"]):
+        title += " (no consistency)"
+    written = []
+
+    # 1. ZMP over the support polygon, top view.
+    fig, ax = plt.subplots(figsize=(6, 6))
+    poly = d["polygon"]
+    for i in np.unique(np.linspace(0, len(poly) - 1, 8).astype(int)):
+        p = poly[i][~np.isnan(poly[i][:, 0])]
+        if len(p) >= 3:
+            ax.fill(p[:, 0], p[:, 1], alpha=0.08, color="tab:green")
+            ax.plot(*np.vstack([p, p[:1]]).T, color="tab:green", lw=1)
+    zmp, valid = d["zmp"], d["valid"].astype(bool)
+    ax.plot(zmp[:, 0], zmp[:, 1], color="tab:blue", lw=1, label="ZMP")
+    if (~valid).any():
+        ax.scatter(zmp[~valid, 0], zmp[~valid, 1], color="tab:red", s=8, zorder=3,
+                   label=f"invalid ({int((~valid).sum())} ticks)")
+    if "sim_zmp" in d:
+        ax.plot(d["sim_zmp"][:, 0], d["sim_zmp"][:, 1], color="tab:orange", lw=1,
+                label="simulated ZMP")
+    if "com" in d:
+        ax.plot(d["com"][:, 0], d["com"][:, 1], color="k", lw=1, ls="--", label="CoM (ground)")
+    if "capture_point" in d:
+        ax.plot(d["capture_point"][:, 0], d["capture_point"][:, 1], color="tab:purple", lw=0.8,
+                ls=":", label="capture point")
+    margin = 1e3 * float(np.nanmin(d["zmp_margin"])) if "zmp_margin" in d else np.nan
+    ax.set(title=f"{title}\nZMP over the support polygon (min margin {margin:.1f} mm)",
+           xlabel="x [m]", ylabel="y [m]", aspect="equal")
+    ax.legend(loc="best", fontsize=8)
+    written.append(_save(fig, out / "zmp.png"))
+
+    # 2. Joint angles against their ranges.
+    names, goal = d["joint_names"], d["goal"]
+    n = len(names)
+    cols = 4
+    rows = max(1, int(np.ceil(n / cols)))
+    fig, axes = plt.subplots(rows, cols, figsize=(14, 1.9 * rows), sharex=True, squeeze=False)
+    for i, ax in enumerate(axes.flat):
+        if i >= n:
+            ax.axis("off")
+            continue
+        lo, hi = d["joint_lower"][i], d["joint_upper"][i]
+        ax.axhspan(lo, hi, color="tab:green", alpha=0.1)
+        ax.axhline(lo, color="tab:green", lw=0.8)
+        ax.axhline(hi, color="tab:green", lw=0.8)
+        ax.plot(t, goal[:, i], lw=1)
+        ax.set_title(str(names[i]), fontsize=8)
+        ax.tick_params(labelsize=7)
+    fig.suptitle(f"{title}: joint goals [rad] within their ranges (green)")
+    written.append(_save(fig, out / "joints.png"))
+
+    # 3. Track errors.
+    fig, ax = plt.subplots(figsize=(9, 4))
+    for i, name in enumerate(d["track_names"]):
+        err = d["track_error"][:, i]
+        if np.all(np.isnan(err)):
+            continue
+        ax.semilogy(t, np.maximum(err, 1e-7), lw=1, label=str(name))
+    ax.set(title=f"{title}: track errors", xlabel="t [s]", ylabel="|r_d − r| [m or rad]")
+    ax.legend(fontsize=8, ncol=2)
+    written.append(_save(fig, out / "track_errors.png"))
+
+    # 4. Vertical force and the corrected ticks.
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    ax.plot(t, d["wrench"][:, 2], lw=1, label="f_z")
+    corrected = d["corrected"].astype(bool)
+    if corrected.any():
+        ax.scatter(t[corrected], d["wrench"][corrected, 2], s=6, color="tab:orange",
+                   label=f"corrected ({int(corrected.sum())} ticks)", zorder=3)
+    ax.axhline(0, color="k", lw=0.8)
+    ax.set(title=f"{title}: vertical ground force", xlabel="t [s]", ylabel="f_z [N]")
+    ax.legend(fontsize=8)
+    written.append(_save(fig, out / "force.png"))
+    return written
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path

@@ -1,0 +1,152 @@
+"""Eq. (8): the wrench the environment must supply, the ZMP, the support polygon, the validity
+tests, the capture point, and the admissible wrench used by the correction (section 3)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robotd.geometry import convex_hull
+
+GRAVITY = 9.81
+
+
+def signed_margin(poly: np.ndarray, p: np.ndarray) -> float:
+    """Distance of p inside a counter-clockwise convex polygon (negative outside)."""
+    if len(poly) < 3:
+        return -np.inf
+    a = poly
+    e = np.roll(poly, -1, axis=0) - a
+    length = np.hypot(e[:, 0], e[:, 1])
+    d = (e[:, 0] * (p[1] - a[:, 1]) - e[:, 1] * (p[0] - a[:, 0])) / length
+    return float(np.min(d))
+
+
+def shrink(poly: np.ndarray, margin: float) -> np.ndarray:
+    """The convex polygon moved inward by `margin` (every edge offset, corners re-intersected).
+    A polygon too small for the margin collapses toward its centroid."""
+    if margin <= 0 or len(poly) < 3:
+        return poly
+    e = np.roll(poly, -1, axis=0) - poly
+    n = np.column_stack([-e[:, 1], e[:, 0]]) / np.hypot(e[:, 0], e[:, 1])[:, None]  # inward
+    pts = poly + margin * n
+    out = []
+    for i in range(len(poly)):
+        j = i - 1  # previous edge
+        d1, d2 = e[j], e[i]
+        p1, p2 = pts[j], pts[i]
+        den = d1[0] * d2[1] - d1[1] * d2[0]
+        if abs(den) < 1e-12:
+            out.append(p2)
+            continue
+        s = ((p2[0] - p1[0]) * d2[1] - (p2[1] - p1[1]) * d2[0]) / den
+        out.append(p1 + s * d1)
+    shrunk = np.array(out)
+    centroid = poly.mean(axis=0)
+    if signed_margin(poly, centroid) <= margin:
+        return centroid[None, :].repeat(3, axis=0)
+    return shrunk
+
+
+def clamp_into(poly: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The point of a convex polygon closest to p (p itself when inside)."""
+    if len(poly) < 3 or np.ptp(poly, axis=0).max() < 1e-12:
+        return poly.mean(axis=0) if len(poly) else p.copy()
+    if signed_margin(poly, p) >= 0:
+        return p.copy()
+    best, best_d = p, np.inf
+    for a, b in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+        ab = b - a
+        s = np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-18), 0.0, 1.0)
+        c = a + s * ab
+        d = float(np.dot(p - c, p - c))
+        if d < best_d:
+            best, best_d = c, d
+    return best
+
+
+@dataclass
+class Check:
+    """Diagnostics of one consistency check."""
+
+    wrench: np.ndarray  # (f, n) world frame, about the world origin
+    zmp: np.ndarray  # (2,)
+    zmp_margin: float  # m inside the support polygon (negative: outside)
+    capture_point: np.ndarray  # (2,)
+    capture_margin: float
+    failed: list[str]
+
+    @property
+    def valid(self) -> bool:
+        return not self.failed
+
+
+def support_polygon(corners: list[np.ndarray]) -> np.ndarray:
+    return convex_hull(np.vstack(corners)[:, :2]) if corners else np.zeros((0, 2))
+
+
+def zmp_of(wrench: np.ndarray, z0: float = 0.0) -> np.ndarray:
+    f, n = wrench[:3], wrench[3:]
+    fz = f[2] if abs(f[2]) > 1e-9 else 1e-9
+    return np.array([(-n[1] + z0 * f[0]) / fz, (n[0] + z0 * f[1]) / fz])
+
+
+def check(wrench: np.ndarray, polygon: np.ndarray, mu: float, com: np.ndarray,
+          vcom: np.ndarray, capture_margin: float, z0: float = 0.0,
+          check_capture: bool = True) -> Check:
+    """The three validity tests of eq. (8) and the capture-point viability margin."""
+    f = wrench[:3]
+    zmp = zmp_of(wrench, z0)
+    margin = signed_margin(polygon, zmp)
+    omega = np.sqrt(GRAVITY / max(com[2] - z0, 1e-3))
+    xi = com[:2] + vcom[:2] / omega
+    xi_margin = signed_margin(polygon, xi)
+    failed = []
+    if not f[2] > 0:
+        failed.append("pull")  # the ground can only push
+    if np.hypot(f[0], f[1]) > mu * max(f[2], 0.0):
+        failed.append("friction")
+    if margin < 0:
+        failed.append("zmp")
+    if check_capture and xi_margin < capture_margin:
+        failed.append("capture")
+    return Check(wrench, zmp, margin, xi, xi_margin, failed)
+
+
+def admissible_wrench(chk: Check, polygon: np.ndarray, mu: float, mass: float, com: np.ndarray,
+                      *, zmp_margin: float, capture_target: float, capture_gain: float,
+                      z0: float = 0.0, fz_min_ratio: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+    """Section 3: an admissible contact wrench near the one the motion asked for, treating the
+    figure as one rigid body. Returns (w*, corrected ZMP) in world coordinates about the origin.
+
+    - f_z is clamped from below (the ground must push at least `fz_min_ratio` m g);
+    - the ZMP is pushed back into the polygon (shrunk by `zmp_margin`); when the capture point
+      left its margin, the ZMP is chosen to drive it back inside: p = ξ + k (ξ − ξ_ref), ξ_ref
+      the capture point clamped `capture_target` inside, and the horizontal force is made
+      consistent with it, f_xy = m ω² (c − p)_xy;
+    - the tangential force is scaled into the friction cone (with a 10 % margin);
+    - the yaw moment about the ZMP is kept."""
+    f, n = chk.wrench[:3].copy(), chk.wrench[3:].copy()
+    p_old = chk.zmp
+    tau_z = n[2] - (p_old[0] * f[1] - p_old[1] * f[0])
+    fz = max(f[2], fz_min_ratio * mass * GRAVITY)
+    inner = shrink(polygon, zmp_margin)
+    if "capture" in chk.failed:
+        xi = chk.capture_point
+        xi_ref = clamp_into(shrink(polygon, capture_target), xi)
+        p = clamp_into(inner, xi + capture_gain * (xi - xi_ref))
+        omega2 = GRAVITY / max(com[2] - z0, 1e-3)
+        f_xy = mass * omega2 * (com[:2] - p)
+        fz = max(fz, mass * GRAVITY * fz_min_ratio)
+    else:
+        p = clamp_into(inner, p_old)
+        f_xy = f[:2]
+    limit = 0.9 * mu * fz
+    norm = float(np.hypot(*f_xy))
+    if norm > limit:
+        f_xy = f_xy * (limit / norm)
+    f_new = np.array([f_xy[0], f_xy[1], fz])
+    n_new = np.array([p[1] * fz - z0 * f_new[1], -p[0] * fz + z0 * f_new[0],
+                      p[0] * f_new[1] - p[1] * f_new[0] + tau_z])
+    return np.concatenate([f_new, n_new]), p

@@ -1,0 +1,23 @@
+"""The integration step the daemon and `robotd generate` both call."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from robotd.solver.solve import Workspace
+
+
+def integrate(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Semi-implicit Euler on the configuration manifold: v ← v + θ̈ dt, q ← q ⊕ v dt (the base on
+    SE(3) through pin.integrate); each joint clamped to its configured range, its velocity zeroed
+    where clamped. Returns (q, v, mask of joints clamped this step)."""
+    v_new = v + a * dt
+    q_new = pin.integrate(ws.model, q, v_new * dt)
+    qj = q_new[ws.idx_q]
+    clamped = (qj > ws.upper) | (qj < ws.lower)
+    if clamped.any():
+        q_new[ws.idx_q] = np.clip(qj, ws.lower, ws.upper)
+        v_new[ws.idx_v[clamped]] = 0.0
+    return q_new, v_new, clamped

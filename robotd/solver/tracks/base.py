@@ -1,0 +1,96 @@
+"""The track interface: a frame quantity r with J v = ṙ, a target trajectory and feedback gains.
+
+Each track gives its error, Jacobian, drift J̇v and reference acceleration
+r̈_ref = r̈_d + K_d (ṙ_d − ṙ) + K_p (r_d − r); its row in the solve is J θ̈ = r̈_ref − J̇v.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from robotd.solver.kinematics import Kinematics
+from robotd.solver.trajectory import Sample, Trajectory
+
+Priority = Literal["high", "low", "posture"]
+
+
+@dataclass(frozen=True)
+class Gains:
+    kp: float  # 1/s²
+    kd: float  # 1/s
+
+
+class Track(ABC):
+    """A choreography track. `relative` targets are offsets from the value at `bind` time."""
+
+    dim: int
+
+    def __init__(self, name: str, trajectory: Trajectory | None = None, *,
+                 priority: Priority = "low", weight: float = 1.0,
+                 gains: Gains = Gains(100.0, 20.0), relative: bool = True):
+        self.name = name
+        self.priority: Priority = priority
+        self.weight = float(weight)
+        self.gains = gains
+        self.relative = relative
+        self.trajectory = trajectory if trajectory is not None else Trajectory.constant(
+            np.zeros(self.dim))
+        self.origin: np.ndarray | None = None
+
+    # --- the quantity -------------------------------------------------------------------------
+    @abstractmethod
+    def compute_jacobian(self, kin: Kinematics) -> np.ndarray:
+        """J (dim × nv) with J v = ṙ."""
+
+    @abstractmethod
+    def compute_drift(self, kin: Kinematics) -> np.ndarray:
+        """J̇ v (dim)."""
+
+    @abstractmethod
+    def compute_value(self, kin: Kinematics) -> np.ndarray:
+        """Current value r (a vector; orientation tracks return their rotation matrix)."""
+
+    def compute_rate(self, kin: Kinematics) -> np.ndarray:
+        return self.compute_jacobian(kin) @ kin.v
+
+    def compute_error(self, kin: Kinematics, target: Sample) -> np.ndarray:
+        """r_d − r."""
+        return target.value - self.compute_value(kin)
+
+    # --- the target ---------------------------------------------------------------------------
+    def bind(self, kin: Kinematics) -> None:
+        """Record the current value as the origin of relative targets (at choreography start)."""
+        self.origin = np.array(self.compute_value(kin), dtype=float)
+
+    def target(self, t: float) -> Sample:
+        s = self.trajectory.sample(t)
+        if self.relative:
+            if self.origin is None:
+                raise RuntimeError(f"track {self.name!r} has relative targets but was never bound")
+            return Sample(self.origin + s.value, s.velocity, s.acceleration)
+        return s
+
+    def set_trajectory(self, trajectory: Trajectory, relative: bool | None = None) -> None:
+        if trajectory.dim != self.trajectory.dim:
+            raise ValueError(f"track {self.name!r} takes {self.trajectory.dim} values, "
+                             f"got {trajectory.dim}")
+        self.trajectory = trajectory
+        if relative is not None:
+            self.relative = relative
+
+    # --- the row ------------------------------------------------------------------------------
+    def reference_acceleration(self, kin: Kinematics, target: Sample) -> np.ndarray:
+        g = self.gains
+        return (target.acceleration + g.kd * (target.velocity - self.compute_rate(kin))
+                + g.kp * self.compute_error(kin, target))
+
+    def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """(J, r̈_ref − J̇v, |error|) of this track at time t."""
+        target = self.target(t)
+        rhs = self.reference_acceleration(kin, target) - self.compute_drift(kin)
+        error = float(np.linalg.norm(self.compute_error(kin, target)))
+        return self.compute_jacobian(kin), rhs, error

@@ -1,0 +1,28 @@
+"""Centre of mass: all three coordinates, or only the horizontal two (the balance track)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from robotd.solver.kinematics import Kinematics
+from robotd.solver.trajectory import Trajectory
+from robotd.solver.tracks.base import Track
+
+
+class ComTrack(Track):
+    def __init__(self, name: str, trajectory: Trajectory | None = None, *,
+                 horizontal: bool = False, **kw):
+        self.dim = 2 if horizontal else 3
+        super().__init__(name, trajectory, **kw)
+
+    def compute_value(self, kin: Kinematics) -> np.ndarray:
+        return kin.com()[0][: self.dim]
+
+    def compute_jacobian(self, kin: Kinematics) -> np.ndarray:
+        return kin.com()[3][: self.dim]
+
+    def compute_rate(self, kin: Kinematics) -> np.ndarray:
+        return kin.com()[1][: self.dim]
+
+    def compute_drift(self, kin: Kinematics) -> np.ndarray:
+        return kin.com()[2][: self.dim]

@@ -1,0 +1,56 @@
+"""Orientation of a frame in the world.
+
+Targets are rotation vectors φ(t) (world axes): the target rotation is exp(φ)·R₀ for relative
+targets (R₀ the orientation at bind time) and exp(φ) for absolute ones. The error is
+log(R_d Rᵀ), a world-frame rotation vector; the target's angular velocity and acceleration are
+differentiated numerically from R_d(t), which is exact enough for smooth keyframes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from robotd.solver.kinematics import Kinematics
+from robotd.solver.trajectory import Sample
+from robotd.solver.tracks.base import Track
+
+_H = 1e-3  # s, step of the numerical derivative of the target
+
+
+class FrameOrientationTrack(Track):
+    dim = 3
+
+    def __init__(self, name: str, frame_id: int, trajectory=None, **kw):
+        self.frame_id = frame_id
+        super().__init__(name, trajectory, **kw)
+
+    def compute_value(self, kin: Kinematics) -> np.ndarray:
+        return kin.placement(self.frame_id).rotation
+
+    def compute_jacobian(self, kin: Kinematics) -> np.ndarray:
+        return kin.frame(self.frame_id)[0][3:]
+
+    def compute_rate(self, kin: Kinematics) -> np.ndarray:
+        return kin.frame(self.frame_id)[1][3:]
+
+    def compute_drift(self, kin: Kinematics) -> np.ndarray:
+        return kin.frame(self.frame_id)[2][3:]
+
+    def _rotation(self, t: float) -> np.ndarray:
+        rot = pin.exp3(self.trajectory.sample(t).value)
+        if self.relative:
+            if self.origin is None:
+                raise RuntimeError(f"track {self.name!r} has relative targets but was never bound")
+            return rot @ self.origin
+        return rot
+
+    def target(self, t: float) -> Sample:
+        """value: the target rotation matrix; velocity, acceleration: ω_d, ω̇_d (world)."""
+        r0, r1, r2 = self._rotation(t - _H), self._rotation(t), self._rotation(t + _H)
+        w_back = pin.log3(r1 @ r0.T) / _H
+        w_fwd = pin.log3(r2 @ r1.T) / _H
+        return Sample(r1, 0.5 * (w_back + w_fwd), (w_fwd - w_back) / _H)
+
+    def compute_error(self, kin: Kinematics, target: Sample) -> np.ndarray:
+        return pin.log3(target.value @ self.compute_value(kin).T)

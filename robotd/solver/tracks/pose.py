@@ -1,0 +1,63 @@
+"""Full pose (position and orientation) of a frame: six rows, [linear; angular]."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from robotd.solver.kinematics import Kinematics
+from robotd.solver.trajectory import Sample, Trajectory
+from robotd.solver.tracks.base import Track
+from robotd.solver.tracks.orientation import FrameOrientationTrack
+from robotd.solver.tracks.position import FramePositionTrack
+
+
+class FramePoseTrack(Track):
+    """Targets are 6-vectors [x, y, z, φx, φy, φz] (position; rotation vector, see orientation)."""
+
+    dim = 6
+
+    def __init__(self, name: str, frame_id: int, trajectory: Trajectory | None = None, **kw):
+        self.frame_id = frame_id
+        self.position = FramePositionTrack(name, frame_id)
+        self.orientation = FrameOrientationTrack(name, frame_id)
+        super().__init__(name, trajectory, **kw)
+        self._split()
+
+    def _split(self) -> None:
+        t, x = self.trajectory.times, self.trajectory.values
+        interp = self.trajectory.interpolation
+        self.position.trajectory = Trajectory(t, x[:, :3], interp)
+        self.orientation.trajectory = Trajectory(t, x[:, 3:], interp)
+        self.position.relative = self.orientation.relative = self.relative
+
+    def set_trajectory(self, trajectory: Trajectory, relative: bool | None = None) -> None:
+        super().set_trajectory(trajectory, relative)
+        self._split()
+
+    def bind(self, kin: Kinematics) -> None:
+        self.position.bind(kin)
+        self.orientation.bind(kin)
+
+    def compute_value(self, kin: Kinematics) -> np.ndarray:
+        return kin.placement(self.frame_id).homogeneous
+
+    def compute_jacobian(self, kin: Kinematics) -> np.ndarray:
+        return kin.frame(self.frame_id)[0]
+
+    def compute_rate(self, kin: Kinematics) -> np.ndarray:
+        return kin.frame(self.frame_id)[1]
+
+    def compute_drift(self, kin: Kinematics) -> np.ndarray:
+        return kin.frame(self.frame_id)[2]
+
+    def target(self, t: float) -> Sample:
+        p, o = self.position.target(t), self.orientation.target(t)
+        return Sample((p.value, o.value), np.concatenate([p.velocity, o.velocity]),
+                      np.concatenate([p.acceleration, o.acceleration]))
+
+    def compute_error(self, kin: Kinematics, target: Sample) -> np.ndarray:
+        pos, rot = target.value
+        return np.concatenate([
+            self.position.compute_error(kin, Sample(pos, target.velocity, target.acceleration)),
+            self.orientation.compute_error(kin, Sample(rot, target.velocity,
+                                                       target.acceleration))])

@@ -1,0 +1,62 @@
+"""Target trajectories from keyframes, with continuous acceleration, held after the last one."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+
+@dataclass(frozen=True)
+class Sample:
+    """A target value and its first two time derivatives."""
+
+    value: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+class Trajectory:
+    """Keyframes (t_i, x_i) interpolated by quintic blends (zero velocity and acceleration at every
+    keyframe: C² and never overshooting) or a C² cubic spline with zero end velocities through all
+    of them. Before the first keyframe the first value holds; after the last one the last value."""
+
+    def __init__(self, times: np.ndarray, values: np.ndarray, interpolation: str = "quintic"):
+        t = np.asarray(times, dtype=float)
+        x = np.asarray(values, dtype=float).reshape(len(t), -1)
+        if len(t) == 0 or np.any(np.diff(t) <= 0):
+            raise ValueError("keyframe times must be strictly increasing")
+        self.times, self.values, self.interpolation = t, x, interpolation
+        self.dim = x.shape[1]
+        self._spline = (CubicSpline(t, x, axis=0, bc_type="clamped")
+                        if interpolation == "spline" and len(t) >= 2 else None)
+
+    @classmethod
+    def constant(cls, value: np.ndarray) -> Trajectory:
+        return cls(np.array([0.0]), np.asarray(value, dtype=float)[None, :])
+
+    @property
+    def end(self) -> float:
+        return float(self.times[-1])
+
+    def sample(self, t: float) -> Sample:
+        times, values = self.times, self.values
+        zero = np.zeros(self.dim)
+        if t <= times[0]:
+            return Sample(values[0].copy(), zero, zero.copy())
+        if t >= times[-1]:
+            return Sample(values[-1].copy(), zero, zero.copy())
+        if self._spline is not None:
+            s = self._spline
+            return Sample(s(t), s(t, 1), s(t, 2))
+        i = int(np.searchsorted(times, t, side="right")) - 1
+        t0, t1 = times[i], times[i + 1]
+        h = t1 - t0
+        s = (t - t0) / h
+        # Minimum-jerk blend: 10 s³ − 15 s⁴ + 6 s⁵ and its derivatives.
+        b = s**3 * (10 - 15 * s + 6 * s**2)
+        db = 30 * s**2 * (1 - s) ** 2 / h
+        ddb = 60 * s * (1 - s) * (1 - 2 * s) / h**2
+        dx = values[i + 1] - values[i]
+        return Sample(values[i] + b * dx, db * dx, ddb * dx)
