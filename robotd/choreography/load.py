@@ -12,9 +12,16 @@ from robotd.choreography.schema import ChoreographySpec, TrackSpec
 from robotd.config.schema import GainSpec
 from robotd.model.robot import Robot
 from robotd.schema import INVALID, parse
+from robotd.solver.tracks import (
+    ComTrack,
+    FrameOrientationTrack,
+    FramePoseTrack,
+    FramePositionTrack,
+    Gains,
+    PostureTrack,
+    Track,
+)
 from robotd.solver.trajectory import Trajectory
-from robotd.solver.tracks import (ComTrack, FrameOrientationTrack, FramePoseTrack,
-                                  FramePositionTrack, Gains, PostureTrack, Track)
 from robotd.yamlio import Source, load_yaml
 
 _DIMS = {"position": 3, "orientation": 3, "pose": 6, "com": 3, "com_xy": 2}

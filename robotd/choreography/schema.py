@@ -14,9 +14,9 @@ Kind = Literal["position", "orientation", "pose", "com", "com_xy", "posture"]
 @dataclass
 class TrackSpec:
     keyframes: list[tuple[float, Any]] = spec(
-        doc="[t, value] pairs, t in s strictly increasing; value by kind: position/com [x, y, z] m, "
-            "com_xy [x, y] m, orientation [roll, pitch, yaw] rad, pose [x, y, z, roll, pitch, yaw], "
-            "posture {joint: angle} rad", min_len=1)
+        doc="[t, value] pairs, t in s strictly increasing; value by kind: position/com "
+            "[x, y, z] m, com_xy [x, y] m, orientation [roll, pitch, yaw] rad, pose "
+            "[x, y, z, roll, pitch, yaw], posture {joint: angle} rad", min_len=1)
     target: str | None = spec(None, doc="frame name (position/orientation/pose tracks)")
     kind: Kind = spec("position", doc="what the track moves")
     priority: Literal["high", "low", "posture"] = spec(

@@ -21,7 +21,6 @@ from robotd.solver.linalg import damped_pinv, sr_inverse
 from robotd.solver.tracks.base import Track
 from robotd.solver.tracks.contact import ContactTrack
 
-
 _VALIDITY = ("pull", "friction", "zmp")  # the three tests of eq. (8); "capture" is a margin
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from robotd.solver.kinematics import Kinematics
-from robotd.solver.trajectory import Trajectory
 from robotd.solver.tracks.base import Track
+from robotd.solver.trajectory import Trajectory
 
 
 class ComTrack(Track):

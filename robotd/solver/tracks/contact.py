@@ -7,8 +7,8 @@ import pinocchio as pin
 
 from robotd.model.robot import Contact
 from robotd.solver.kinematics import Kinematics
-from robotd.solver.trajectory import Sample
 from robotd.solver.tracks.base import Gains, Track
+from robotd.solver.trajectory import Sample
 
 
 class ContactTrack(Track):

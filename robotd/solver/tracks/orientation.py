@@ -12,8 +12,8 @@ import numpy as np
 import pinocchio as pin
 
 from robotd.solver.kinematics import Kinematics
-from robotd.solver.trajectory import Sample
 from robotd.solver.tracks.base import Track
+from robotd.solver.trajectory import Sample
 
 _H = 1e-3  # s, step of the numerical derivative of the target
 

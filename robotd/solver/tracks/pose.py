@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from robotd.solver.kinematics import Kinematics
-from robotd.solver.trajectory import Sample, Trajectory
 from robotd.solver.tracks.base import Track
 from robotd.solver.tracks.orientation import FrameOrientationTrack
 from robotd.solver.tracks.position import FramePositionTrack
+from robotd.solver.trajectory import Sample, Trajectory
 
 
 class FramePoseTrack(Track):

@@ -7,8 +7,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from robotd.solver.kinematics import Kinematics
-from robotd.solver.trajectory import Trajectory
 from robotd.solver.tracks.base import Track
+from robotd.solver.trajectory import Trajectory
 
 
 class PostureTrack(Track):
