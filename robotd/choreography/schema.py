@@ -28,8 +28,8 @@ class TrackSpec:
         "relative", doc="relative: offsets from the value at the start (orientation: a rotation "
                         "applied in world axes); absolute: world-frame values")
     interpolation: Literal["quintic", "spline"] = spec(
-        "quintic", doc="quintic: minimum-jerk blend between keyframes (rest at each); spline: C² "
-                       "cubic spline through all keyframes")
+        "quintic", doc="quintic: minimum-jerk blend between keyframes (rest at each); spline: "
+                       "quintic B-spline through all keyframes (rest only at the ends)")
 
 
 @dataclass

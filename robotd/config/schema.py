@@ -109,13 +109,11 @@ def _gains(kp: float, kd: float):  # noqa: ANN202 - a default factory
 
 @dataclass
 class GainsSpec:
-    contact: GainSpec = spec(doc="contact rows (feet held in place)", factory=_gains(100.0, 10.0))
+    contact: GainSpec = spec(doc="contact rows (feet held in place)", factory=_gains(25.0, 10.0))
     track: GainSpec = spec(doc="default for choreography tracks", factory=_gains(100.0, 20.0))
     com: GainSpec = spec(doc="centre-of-mass track", factory=_gains(50.0, 14.0))
     posture: GainSpec = spec(doc="posture level (joints toward nominal)",
                              factory=_gains(25.0, 10.0))
-    joint_limit: GainSpec = spec(doc="rows that stop a joint at its range bound",
-                                 factory=_gains(400.0, 40.0))
 
 
 @dataclass
@@ -157,6 +155,10 @@ class ControlSpec:
     rate_hz: float = spec(200.0, unit="Hz", ge=1, le=2000, doc="control loop rate")
     read_every: int = spec(1, ge=1, le=1000, doc="read present positions every k ticks")
     nullspace_damping: float = spec(2.0, unit="1/s", ge=0, doc="K_D damping the null space")
+    max_acceleration: float = spec(100.0, unit="rad/s²", gt=0, le=1e4,
+                                   doc="largest joint acceleration the solver asks for")
+    brake_acceleration: float = spec(20.0, unit="rad/s²", gt=0, le=1e4,
+                                     doc="deceleration at which joints brake toward a range bound")
     sr_k0: float = spec(0.01, ge=0, doc="SR-inverse damping k0")
     sr_w0: float = spec(0.001, gt=0, doc="SR-inverse manipulability threshold w0")
     gains: GainsSpec = spec(doc="feedback gains", factory=GainsSpec)

@@ -11,16 +11,21 @@ def damped_pinv(a: np.ndarray, eps: float = 1e-2, lam: float = 1e-2
 
     Singular values s ≥ eps are inverted exactly (the rows are then met exactly); below eps the
     inverse becomes s / (s² + λ(s)²) with λ(s)² = lam² (1 − (s/eps)²), which is continuous at eps
-    and stays bounded as s → 0 (a stretched knee). Returns (A^#, A^# A, numerical rank)."""
+    and stays bounded as s → 0 (a stretched knee). Returns (A^#, the orthogonal projector onto the
+    row space of A (rank-truncated), numerical rank)."""
+    n = a.shape[1]
     if a.shape[0] == 0:
-        return np.zeros((a.shape[1], 0)), np.zeros((a.shape[1], a.shape[1])), 0
+        return np.zeros((n, 0)), np.zeros((n, n)), 0
     u, s, vt = np.linalg.svd(a, full_matrices=False)
     lam2 = np.where(s < eps, lam**2 * (1.0 - (s / eps) ** 2), 0.0)
     denom = s**2 + lam2
     inv = np.divide(s, denom, out=np.zeros_like(s), where=denom > 0)
-    pinv = (vt.T * inv) @ u.T
-    proj = (vt.T * (s * inv)) @ vt
-    return pinv, proj, int(np.sum(s > 1e-9 * max(s[0], 1.0)))
+    keep = s > _RANK_TOL * max(float(s[0]), 1e-12)
+    v_r = vt[keep]
+    return (vt.T * inv) @ u.T, v_r.T @ v_r, int(np.sum(keep))
+
+
+_RANK_TOL = 1e-6  # singular values below this (relative) do not count as constraining
 
 
 def sr_inverse(s_mat: np.ndarray, k0: float, w0: float) -> tuple[np.ndarray, float, float,
@@ -40,6 +45,6 @@ def sr_inverse(s_mat: np.ndarray, k0: float, w0: float) -> tuple[np.ndarray, flo
     denom = s**2 + k
     inv = np.divide(s, denom, out=np.zeros_like(s), where=denom > 1e-300)
     star = (vt.T * inv) @ u.T
-    keep = s > 1e-6 * max(float(s[0]) if len(s) else 0.0, 1e-12)
+    keep = s > _RANK_TOL * max(float(s[0]) if len(s) else 0.0, 1e-12)
     v_r = vt[keep]
     return star, k, w, v_r.T @ v_r

@@ -37,13 +37,17 @@ class SolverParams:
     capture_gain: float = 1.5
     zmp_margin: float = 0.005  # m: the corrected ZMP is put at least this far inside
     ground_z: float = 0.0
-    limit_iterations: int = 4
+    limit_iterations: int = 6
+    brake_acceleration: float = 20.0  # rad/s²: joints start braking toward a bound at this rate
+    max_acceleration: float = 100.0  # rad/s²: no joint is asked for more
 
     @classmethod
     def from_robot(cls, robot: Robot, rate_hz: float | None = None, **overrides) -> SolverParams:
         c = robot.config.control
         b = c.balance
         values = dict(dt=1.0 / (rate_hz or c.rate_hz), nullspace_damping=c.nullspace_damping,
+                      max_acceleration=c.max_acceleration,
+                      brake_acceleration=min(c.brake_acceleration, c.max_acceleration),
                       sr_k0=c.sr_k0, sr_w0=c.sr_w0, capture_margin=b.capture_margin,
                       capture_target=b.capture_target, capture_gain=b.capture_gain)
         values.update(overrides)
@@ -91,6 +95,7 @@ class Workspace:
         self.idx_v = np.array([j.idx_v for j in robot.joints], dtype=int)
         self.lower = np.array([j.lower for j in robot.joints])
         self.upper = np.array([j.upper for j in robot.joints])
+        self.vmax = np.array([j.max_velocity for j in robot.joints])
         self.names = [j.name for j in robot.joints]
         self.eye = np.eye(self.nv)
         self.zero_v = np.zeros(self.nv)
@@ -108,41 +113,78 @@ def _stack(rows: list[tuple[np.ndarray, np.ndarray, float]], nv: int) -> _Level:
     return _Level(np.vstack([r[0] for r in rows]), np.concatenate([r[1] for r in rows]))
 
 
-def _levels(ws: Workspace, params: SolverParams, v: np.ndarray, high: _Level, low: _Level,
-            posture: _Level, offset: np.ndarray) -> tuple[np.ndarray, float, float, int]:
-    """θ̈ = offset + Δ with Δ from the prioritised solve of the rows minus their part in `offset`.
-    Returns (θ̈, SR damping k, manipulability w, rank of the strict rows)."""
-    jh_pinv, proj_h, rank = damped_pinv(high.jac)
-    rh = high.rhs - high.jac @ offset
-    w_null = ws.eye - proj_h
-    a1 = jh_pinv @ rh - params.nullspace_damping * (w_null @ v)  # θ̈_0 + θ̈_D
-    s_mat = low.jac @ w_null
-    s_star, k, w, proj_2 = sr_inverse(s_mat, params.sr_k0, params.sr_w0)
-    z = s_star @ (low.rhs - low.jac @ (offset + a1))
-    if posture.jac.shape[0]:
-        n2 = ws.eye - proj_2
-        wn = w_null @ n2
-        s3 = posture.jac @ wn
-        s3_star, _, _, _ = sr_inverse(s3, params.sr_k0, params.sr_w0)
-        z = z + n2 @ (s3_star @ (posture.rhs - posture.jac @ (offset + a1 + w_null @ z)))
-    return offset + a1 + w_null @ z, k, w, rank
+def _levels(ws: Workspace, params: SolverParams, v: np.ndarray, strict: list[_Level],
+            low: _Level, posture: _Level, offset: np.ndarray) -> tuple[np.ndarray, float, float,
+                                                                        int]:
+    """θ̈ = offset + Δ, Δ from the prioritised solve (each level in the null space of the ones
+    above, on the rows minus their part in `offset`):
+    strict levels by the damped pseudo-inverse (eqs. 1–2; the first adds the null-space damping
+    θ̈_D = −W K_D v of eq. 3), then the tracks by the SR-inverse (eqs. 4–7), then the posture.
+    Returns (θ̈, SR damping k of the track level, its manipulability w, rank of the first)."""
+    a = offset.copy()
+    null = ws.eye.copy()
+    rank0, k, w = 0, 0.0, 1.0
+    for i, level in enumerate(strict):
+        if level.jac.shape[0]:
+            s_mat = level.jac @ null
+            pinv, proj, rank = damped_pinv(s_mat)
+            a += null @ (pinv @ (level.rhs - level.jac @ a))
+            null = null - proj
+            if i == 0:
+                rank0 = rank
+        if i == 0:
+            a -= params.nullspace_damping * (null @ v)
+    for j, level in enumerate((low, posture)):
+        if not level.jac.shape[0]:
+            continue
+        s_mat = level.jac @ null
+        star, kk, ww, proj = sr_inverse(s_mat, params.sr_k0, params.sr_w0)
+        a += null @ (star @ (level.rhs - level.jac @ a))
+        null = null - proj
+        if j == 0:
+            k, w = kk, ww
+    return a, k, w, rank0
 
 
-def _limit_rows(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float,
+def _limit_rows(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, params: SolverParams,
                 active: dict[int, tuple[np.ndarray, np.ndarray, float]]) -> bool:
-    """Add a strict row for each joint that would cross its range within the next tick (with the
-    integrator's own prediction θ + (θ̇ + θ̈ dt) dt); the row brings it to rest at the bound
-    (dead-beat: on the bound next tick, at rest the tick after). True when rows were added."""
+    """Rows that keep each joint inside what it can do, added for the joints that need them:
+
+    - range: it would cross a bound within the next tick (the integrator's own prediction
+      θ + (θ̇ + θ̈ dt) dt), or it moves toward a bound faster than it can stop at
+      `brake_acceleration`. The row brings it to rest at the bound: constant deceleration v²/2d
+      while it approaches, dead-beat (on the bound next tick, at rest the tick after) once there;
+    - speed: it would pass its `max_velocity` (default: the servo's no-load speed): held at it;
+    - acceleration: |θ̈| above `max_acceleration`: held at it.
+    Every target is limited to ±max_acceleration, so the rows themselves stay bounded.
+    True when rows were added."""
+    dt, amax = params.dt, params.max_acceleration
     qj, vj, aj = q[ws.idx_q], v[ws.idx_v], a[ws.idx_v]
     pred = qj + (vj + aj * dt) * dt
+    up, lo = ws.upper - qj, qj - ws.lower  # distances to the bounds (≥ 0 inside)
+    braking = vj * np.abs(vj) / (2.0 * params.brake_acceleration)  # signed stopping distance
+    hit_up = (pred > ws.upper + 1e-12) | (braking > up)
+    hit_lo = (pred < ws.lower - 1e-12) | (-braking > lo)
+    fast = np.abs(vj + aj * dt) > ws.vmax + 1e-12
+    jerky = np.abs(aj) > amax + 1e-9
     added = False
-    for i in np.flatnonzero((pred > ws.upper + 1e-12) | (pred < ws.lower - 1e-12)):
+    for i in np.flatnonzero(hit_up | hit_lo | fast | jerky):
         if i in active:
             continue
-        bound = ws.upper[i] if pred[i] > ws.upper[i] else ws.lower[i]
+        if hit_up[i] or hit_lo[i]:
+            d, toward = (up[i], vj[i]) if hit_up[i] else (lo[i], -vj[i])
+            if toward > 0 and d > toward * dt:
+                target = -np.sign(vj[i]) * vj[i] ** 2 / (2.0 * d)
+            else:
+                bound = ws.upper[i] if hit_up[i] else ws.lower[i]
+                target = (bound - qj[i] - vj[i] * dt) / dt**2
+        elif fast[i]:
+            target = (np.sign(vj[i] + aj[i] * dt) * ws.vmax[i] - vj[i]) / dt
+        else:
+            target = np.sign(aj[i]) * amax
         row = np.zeros(ws.nv)
         row[ws.idx_v[i]] = 1.0
-        active[int(i)] = (row[None, :], np.array([(bound - qj[i] - vj[i] * dt) / dt**2]), 0.0)
+        active[int(i)] = (row[None, :], np.array([np.clip(target, -amax, amax)]), 0.0)
         added = True
     return added
 
@@ -175,11 +217,21 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
     limits: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
 
     def solve_with_limits(extra: list, offset: np.ndarray):
-        for _ in range(params.limit_iterations):
-            high = _stack(high_rows + extra + list(limits.values()), nv)
-            a, k, w, rank = _levels(ws, params, v, high, low, posture, offset)
-            if not _limit_rows(ws, q, v, a, params.dt, limits):
+        for _ in range(params.limit_iterations + 1):
+            # Strict levels, each exact in the null space of the ones before: contacts and
+            # user-strict tracks, then joint ranges and speeds, then the correction's base rows.
+            # They only conflict when the demand is infeasible; then the earlier level wins.
+            strict = [_stack(high_rows, nv), _stack(list(limits.values()), nv)]
+            if extra:
+                strict.append(_stack(extra, nv))
+            a, k, w, rank = _levels(ws, params, v, strict, low, posture, offset)
+            if not _limit_rows(ws, q, v, a, params, limits):
                 break
+        # Last resort when the rows could not all be met: no joint is ever asked for more than
+        # max_acceleration (the integrator's clamp then keeps it in range).
+        joints = a[ws.idx_v]
+        if np.abs(joints).max(initial=0.0) > params.max_acceleration:
+            a[ws.idx_v] = np.clip(joints, -params.max_acceleration, params.max_acceleration)
         return a, k, w, rank
 
     a, k, w, rank = solve_with_limits([], ws.zero_v)
@@ -227,5 +279,12 @@ def _correct(ws: Workspace, params: SolverParams, q, v, chk: Check, polygon, mu,
     a_rb = np.zeros(ws.nv)
     a_rb[:6] = np.linalg.solve(mass_rows[:, :6], target_base - bias)
     # In terms of θ̈ = θ̈_rb + Δ the base rows read A_B Δ = 0; other rows lose their θ̈_rb part.
-    base_rows = (mass_rows, target_base - bias, 0.0)
+    # The base rows form a strict level of their own just below contacts and joint ranges: when
+    # they conflict (a joint at its bound), the ranges and contacts win and the wrench is met as
+    # closely as the remaining freedom allows.
+    # Rows scaled to accelerations (forces by m, moments by m h²) so that the strict solver's
+    # damping of small singular values means the same here as for the kinematic rows.
+    h = max(com[2] - params.ground_z, 0.05)
+    scale = np.repeat([1.0 / ws.mass, 1.0 / (ws.mass * h * h)], 3)[:, None]
+    base_rows = (scale * mass_rows, scale[:, 0] * (target_base - bias), 0.0)
     return solve_with_limits([base_rows], a_rb)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import make_interp_spline
 
 
 @dataclass(frozen=True)
@@ -19,8 +19,10 @@ class Sample:
 
 class Trajectory:
     """Keyframes (t_i, x_i) interpolated by quintic blends (zero velocity and acceleration at every
-    keyframe: C² and never overshooting) or a C² cubic spline with zero end velocities through all
-    of them. Before the first keyframe the first value holds; after the last one the last value."""
+    keyframe: C² and never overshooting) or a quintic B-spline through all of them (C⁴ inside,
+    zero velocity and acceleration at both ends). Before the first keyframe the first value
+    holds, after the last one the last value, so the whole trajectory has continuous
+    acceleration."""
 
     def __init__(self, times: np.ndarray, values: np.ndarray, interpolation: str = "quintic"):
         t = np.asarray(times, dtype=float)
@@ -29,7 +31,8 @@ class Trajectory:
             raise ValueError("keyframe times must be strictly increasing")
         self.times, self.values, self.interpolation = t, x, interpolation
         self.dim = x.shape[1]
-        self._spline = (CubicSpline(t, x, axis=0, bc_type="clamped")
+        rest = [(1, np.zeros(self.dim)), (2, np.zeros(self.dim))]
+        self._spline = (make_interp_spline(t, x, k=5, bc_type=(rest, rest), axis=0)
                         if interpolation == "spline" and len(t) >= 2 else None)
 
     @classmethod
@@ -49,7 +52,7 @@ class Trajectory:
             return Sample(values[-1].copy(), zero, zero.copy())
         if self._spline is not None:
             s = self._spline
-            return Sample(s(t), s(t, 1), s(t, 2))
+            return Sample(s(t), s(t, nu=1), s(t, nu=2))
         i = int(np.searchsorted(times, t, side="right")) - 1
         t0, t1 = times[i], times[i + 1]
         h = t1 - t0

@@ -28,6 +28,7 @@ class Track(ABC):
     """A choreography track. `relative` targets are offsets from the value at `bind` time."""
 
     dim: int
+    max_error: float = 0.05  # m (rad for orientations, per joint for postures); see clip_error
 
     def __init__(self, name: str, trajectory: Trajectory | None = None, *,
                  priority: Priority = "low", weight: float = 1.0,
@@ -83,10 +84,17 @@ class Track(ABC):
             self.relative = relative
 
     # --- the row ------------------------------------------------------------------------------
+    def clip_error(self, error: np.ndarray) -> np.ndarray:
+        """The error the feedback acts on, limited to `max_error` (norm): an unreachable target
+        then asks for a bounded acceleration instead of one that grows with the distance."""
+        norm = float(np.linalg.norm(error))
+        return error * (self.max_error / norm) if norm > self.max_error else error
+
     def reference_acceleration(self, kin: Kinematics, target: Sample) -> np.ndarray:
         g = self.gains
+        error = self.clip_error(self.compute_error(kin, target))
         return (target.acceleration + g.kd * (target.velocity - self.compute_rate(kin))
-                + g.kp * self.compute_error(kin, target))
+                + g.kp * error)
 
     def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
         """(J, r̈_ref − J̇v, |error|) of this track at time t."""

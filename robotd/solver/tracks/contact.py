@@ -15,6 +15,7 @@ class ContactTrack(Track):
     """Strict (high-priority) row: 6D acceleration = feedback toward the fixed pose."""
 
     dim = 6
+    max_error = 0.01  # m and rad: a drifted foot is pulled back gently
 
     def __init__(self, contact: Contact, reference: pin.SE3, gains: Gains):
         self.contact = contact
@@ -38,6 +39,10 @@ class ContactTrack(Track):
 
     def compute_drift(self, kin: Kinematics) -> np.ndarray:
         return kin.frame(self.frame_id)[2]
+
+    def clip_error(self, error: np.ndarray) -> np.ndarray:
+        return np.concatenate([Track.clip_error(self, error[:3]),
+                               Track.clip_error(self, error[3:])])
 
     def target(self, t: float) -> Sample:
         return self._still

@@ -20,6 +20,7 @@ _H = 1e-3  # s, step of the numerical derivative of the target
 
 class FrameOrientationTrack(Track):
     dim = 3
+    max_error = 0.5  # rad
 
     def __init__(self, name: str, frame_id: int, trajectory=None, **kw):
         self.frame_id = frame_id

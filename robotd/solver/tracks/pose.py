@@ -38,6 +38,10 @@ class FramePoseTrack(Track):
         self.position.bind(kin)
         self.orientation.bind(kin)
 
+    def clip_error(self, error: np.ndarray) -> np.ndarray:
+        return np.concatenate([self.position.clip_error(error[:3]),
+                               self.orientation.clip_error(error[3:])])
+
     def compute_value(self, kin: Kinematics) -> np.ndarray:
         return kin.placement(self.frame_id).homogeneous
 

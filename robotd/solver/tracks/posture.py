@@ -24,6 +24,11 @@ class PostureTrack(Track):
         self._drift = np.zeros(self.dim)
         super().__init__(name, trajectory, **kw)
 
+    max_error = 0.5  # rad, per joint
+
+    def clip_error(self, error: np.ndarray) -> np.ndarray:
+        return np.clip(error, -self.max_error, self.max_error)
+
     def compute_value(self, kin: Kinematics) -> np.ndarray:
         return kin.q[self.idx_q]
 

@@ -1,0 +1,185 @@
+"""The consistency solver, measured: strict rows exact, bounded near singularities, ZMP
+recomputed independently, feet drift, hand errors, ranges, the value of the correction."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from robotd.choreography import Choreography, load_choreography
+from robotd.generate import generate
+from robotd.geometry import convex_hull
+from robotd.model import load_robot
+from robotd.model.robot import sole_corners
+from robotd.motion import Motion
+from robotd.solver import SolverParams, State, Trajectory, solve
+from robotd.solver.consistency import signed_margin
+from robotd.solver.tracks import ComTrack, FramePositionTrack, Gains
+from tests.conftest import CONFIGS
+
+CHOREO = CONFIGS / "choreography"
+
+
+@pytest.fixture(scope="module")
+def robots():
+    return {"op3": load_robot(CONFIGS / "op3.yaml"), "human34": load_robot(CONFIGS / "human34.yaml")}
+
+
+_RUNS: dict = {}
+
+
+def run(robots, robot: str, choreo: str, consistency: bool = True):
+    key = (robot, choreo, consistency)
+    if key not in _RUNS:
+        r = robots[robot]
+        c = load_choreography(CHOREO / f"{choreo}.yaml", r)
+        _RUNS[key] = (r, c, generate(r, c, SolverParams.from_robot(r, consistency=consistency)))
+    return _RUNS[key]
+
+
+def independent(robot, rec):
+    """ZMP, support-polygon margin, sole positions and frame positions recomputed from
+    (q, v, a) alone with a fresh Pinocchio data and pin.rnea — nothing from the solver."""
+    model = robot.model
+    data = model.createData()
+    out = {"zmp": [], "margin": [], "soles": [], "frames": {}}
+    for q, v, a in zip(rec["q"], rec["v"], rec["a"], strict=True):
+        tau = pin.rnea(model, data, q, v, a)
+        pin.framesForwardKinematics(model, data, q)
+        w = data.oMi[1].act(pin.Force(tau[:6]))
+        f, n = w.linear, w.angular
+        zmp = np.array([-n[1] / f[2], n[0] / f[2]])
+        corners = np.vstack([sole_corners(data, c) for c in robot.contacts if c.active])
+        out["zmp"].append(zmp)
+        out["margin"].append(signed_margin(convex_hull(corners[:, :2]), zmp))
+        out["soles"].append(corners)
+    out["zmp"], out["margin"], out["soles"] = map(np.array, (out["zmp"], out["margin"],
+                                                             out["soles"]))
+    return out
+
+
+def frame_position(robot, q, name):
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    return data.oMf[robot.frame_id(name)].translation.copy()
+
+
+@pytest.mark.parametrize("robot,choreo", [("human34", "human34_reach"), ("op3", "op3_reach")])
+def test_reach_is_balanced_and_ends_on_target(robots, robot, choreo):
+    r, c, rec = run(robots, robot, choreo)
+    ind = independent(r, rec)
+    assert np.allclose(ind["zmp"], rec["zmp"], atol=1e-3)  # independent pin.rnea, within 1 mm
+    drift = np.linalg.norm(ind["soles"] - ind["soles"][0], axis=2).max()
+    assert drift < 1e-3, f"feet drifted {drift * 1e3:.3f} mm"
+    assert ind["margin"].min() > 0, "ZMP left the support polygon"
+    assert rec["valid"].all()
+    hand = next(t for t in c.tracks if t.name == "right_hand")
+    start = frame_position(r, rec["q"][0], "r_hand")
+    target = start + hand.trajectory.values[-1]
+    final = frame_position(r, rec["q"][-1], "r_hand")
+    assert np.linalg.norm(final - target) < 5e-3
+    goal = rec["goal"]
+    assert (goal >= rec["joint_lower"] - 1e-12).all() and (goal <= rec["joint_upper"] + 1e-12).all()
+    assert not rec["clamped"].any(), "the range rows should stop joints before the clamp acts"
+
+
+def test_high_priority_rows_are_met_exactly(robots):
+    """Contacts and a strict head orientation: J θ̈ + J̇v = r̈_ref to 1e-8."""
+    r = robots["op3"]
+    c = load_choreography(CHOREO / "op3_reach.yaml", r)
+    next(t for t in c.tracks if t.name == "head_level").priority = "high"
+    motion = Motion(r, c, SolverParams.from_robot(r))
+    for _ in range(150):
+        q, v, t = motion.q.copy(), motion.v.copy(), motion.t
+        tick = motion.step()
+        kin = motion.ws.kin.update(q, v)
+        strict = list(motion.contacts.values()) + [x for x in motion.tracks
+                                                   if x.priority == "high"]
+        for row in strict:
+            jac, rhs, _ = row.row(kin, t)
+            assert np.abs(jac @ tick.solution.a - rhs).max() < 1e-8, row.name
+
+
+def test_fast_motion_needs_the_consistency_check(robots):
+    _, _, loose = run(robots, "human34", "human34_fast_reach", consistency=False)
+    r, _, tight = run(robots, "human34", "human34_fast_reach", consistency=True)
+    out = independent(r, loose)["margin"]
+    ins = independent(r, tight)["margin"]
+    assert out.min() < -0.01, "the kinematic-only baseline should put the ZMP outside"
+    assert ins.min() > 0, f"consistent run left the polygon by {-ins.min() * 1e3:.1f} mm"
+    assert tight["corrected"].any() and tight["valid"].all()
+    assert not loose["valid"].all()
+
+
+def test_unreachable_target_degrades_smoothly(robots):
+    r, _, rec = run(robots, "op3", "op3_unreachable")
+    assert np.isfinite(rec["a"]).all() and np.isfinite(rec["q"]).all()
+    assert np.abs(rec["a"]).max() < 150, "accelerations must stay bounded"
+    assert independent(r, rec)["margin"].min() > 0 and rec["valid"].all()
+    assert rec["track_error"][-1, list(rec["track_names"]).index("right_hand")] > 0.05
+
+
+@pytest.mark.parametrize("consistency", [True, False])
+def test_stretched_knee_and_unreachable_targets_stay_bounded(robots, consistency):
+    """human34 standing on straight knees (singular legs), the CoM pulled 20 cm up and the right
+    hand 1 m forward (both unreachable): no NaN and bounded θ̈, tick after tick."""
+    r = robots["human34"]
+    q0 = r.q0.copy()
+    for j in r.joints:
+        if j.name.endswith(("knee", "hip_pitch", "ankle_pitch")):
+            q0[j.idx_q] = 0.0
+    up = ComTrack("up", Trajectory(np.array([0.0, 0.5]), np.array([[0, 0, 0], [0, 0, 0.2]])),
+                  gains=Gains(100, 20))
+    reach = FramePositionTrack("arm", r.frame_id("r_hand"),
+                               Trajectory(np.array([0.0, 0.5]), np.array([[0, 0, 0], [1, 0, 0]])))
+    params = SolverParams.from_robot(r, consistency=consistency)
+    motion = Motion(r, Choreography("singular", 2.0, [up, reach]), params, q=_grounded(r, q0))
+    joints = motion.ws.idx_v
+    for _ in range(400):
+        tick = motion.step()
+        a = tick.solution.a
+        assert np.isfinite(a).all() and np.isfinite(tick.q).all()
+        assert np.abs(a[joints]).max() <= params.max_acceleration + 1e-9
+        assert np.abs(a[:6]).max() < 1e3  # the base follows from bounded joints
+
+
+def _grounded(robot, q):
+    q = q.copy()
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    q[2] -= min(sole_corners(data, c)[:, 2].min() for c in robot.contacts)
+    return q
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(offset=st.tuples(*[st.floats(-0.06, 0.06)] * 3), com=st.tuples(*[st.floats(-0.01, 0.01)] * 2),
+       duration=st.floats(0.2, 1.0))
+def test_random_feasible_targets_never_give_non_finite_output(robots, offset, com, duration):
+    r = robots["op3"]
+    hand = FramePositionTrack("hand", r.frame_id("l_hand"),
+                              Trajectory(np.array([0.0, duration]), np.array([[0, 0, 0], offset])))
+    body = ComTrack("com", Trajectory(np.array([0.0, duration]), np.array([[0, 0], com])),
+                    horizontal=True, weight=3, gains=Gains(50, 14))
+    motion = Motion(r, Choreography("random", 1.0, [hand, body]), SolverParams.from_robot(r))
+    for _ in range(60):
+        tick = motion.step()
+        s = tick.solution
+        assert np.isfinite(s.a).all() and np.isfinite(tick.q).all()
+        assert np.isfinite(s.zmp).all() and np.isfinite(s.wrench).all()
+
+
+def test_solve_is_a_pure_function(robots):
+    """The same inputs give the same θ̈, whatever was solved in between."""
+    r = robots["op3"]
+    motion = Motion(r, load_choreography(CHOREO / "op3_reach.yaml", r), SolverParams.from_robot(r))
+    for _ in range(40):
+        motion.step()
+    state = State(motion.t, motion.q.copy(), motion.v.copy())
+    contacts = list(motion.contacts.values())
+    first = solve(motion.ws, state, motion.tracks, contacts, motion.params).a
+    solve(motion.ws, State(0.0, r.q0, np.ones(r.model.nv)), motion.tracks, contacts, motion.params)
+    again = solve(motion.ws, state, motion.tracks, contacts, motion.params).a
+    assert np.array_equal(first, again)

@@ -1,0 +1,41 @@
+"""Keyframe interpolation: continuous acceleration, exact keyframes, hold after the last."""
+
+import numpy as np
+import pytest
+
+from robotd.solver import Trajectory
+
+
+@pytest.mark.parametrize("interpolation", ["quintic", "spline"])
+def test_passes_through_keyframes_and_holds(interpolation):
+    traj = Trajectory(np.array([0.0, 1.0, 2.5]), np.array([[0.0, 1.0], [0.3, -1.0], [0.1, 0.0]]),
+                      interpolation)
+    for t, x in zip(traj.times, traj.values, strict=True):
+        assert np.allclose(traj.sample(t).value, x)
+    late = traj.sample(10.0)
+    assert np.allclose(late.value, [0.1, 0.0]) and not late.velocity.any()
+    assert np.allclose(traj.sample(-1).value, [0.0, 1.0])
+
+
+@pytest.mark.parametrize("interpolation", ["quintic", "spline"])
+def test_velocity_and_acceleration_are_continuous_and_consistent(interpolation):
+    traj = Trajectory(np.array([0.0, 0.7, 2.0]), np.array([[0.0], [0.2], [-0.1]]), interpolation)
+    ts = np.linspace(-0.2, 2.3, 5001)
+    x = np.array([traj.sample(t).value[0] for t in ts])
+    xd = np.array([traj.sample(t).velocity[0] for t in ts])
+    xdd = np.array([traj.sample(t).acceleration[0] for t in ts])
+    dt = ts[1] - ts[0]
+    assert np.allclose(np.gradient(x, dt)[2:-2], xd[2:-2], atol=2e-3)
+    assert np.allclose(np.gradient(xd, dt)[2:-2], xdd[2:-2], atol=5e-2)
+    assert np.max(np.abs(np.diff(xdd))) < 0.05  # no jump in acceleration, knots and ends included
+
+
+def test_quintic_never_overshoots():
+    traj = Trajectory(np.array([0.0, 1.0]), np.array([[0.0], [0.1]]))
+    x = [traj.sample(t).value[0] for t in np.linspace(0, 1, 101)]
+    assert min(x) >= 0 and max(x) <= 0.1 and np.all(np.diff(x) >= 0)
+
+
+def test_times_must_increase():
+    with pytest.raises(ValueError):
+        Trajectory(np.array([0.0, 0.0]), np.array([[0.0], [1.0]]))
