@@ -38,7 +38,8 @@ def one(lines, path, *words):
 
 
 def reach(**track):
-    base = {"target": "r_hand", "kind": "position", "keyframes": [[0, [0, 0, 0]], [1, [0.05, 0, 0]]]}
+    base = {"target": "r_hand", "kind": "position",
+            "keyframes": [[0, [0, 0, 0]], [1, [0.05, 0, 0]]]}
     base.update(track)
     return {"tracks": {"hand": base}}
 

@@ -25,7 +25,8 @@ CHOREO = CONFIGS / "choreography"
 
 @pytest.fixture(scope="module")
 def robots():
-    return {"op3": load_robot(CONFIGS / "op3.yaml"), "human34": load_robot(CONFIGS / "human34.yaml")}
+    return {"op3": load_robot(CONFIGS / "op3.yaml"),
+            "human34": load_robot(CONFIGS / "human34.yaml")}
 
 
 _RUNS: dict = {}
@@ -155,8 +156,8 @@ def _grounded(robot, q):
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(offset=st.tuples(*[st.floats(-0.06, 0.06)] * 3), com=st.tuples(*[st.floats(-0.01, 0.01)] * 2),
-       duration=st.floats(0.2, 1.0))
+@given(offset=st.tuples(*[st.floats(-0.06, 0.06)] * 3),
+       com=st.tuples(*[st.floats(-0.01, 0.01)] * 2), duration=st.floats(0.2, 1.0))
 def test_random_feasible_targets_never_give_non_finite_output(robots, offset, com, duration):
     r = robots["op3"]
     hand = FramePositionTrack("hand", r.frame_id("l_hand"),
