@@ -17,7 +17,7 @@ import pinocchio as pin
 from robotd.model.robot import Robot, sole_corners
 from robotd.solver.consistency import Check, admissible_wrench, check, support_polygon
 from robotd.solver.kinematics import Kinematics
-from robotd.solver.linalg import damped_pinv, sr_inverse
+from robotd.solver.levels import best_effort_level, strict_level
 from robotd.solver.tracks.base import Track
 from robotd.solver.tracks.contact import ContactTrack
 
@@ -40,6 +40,8 @@ class SolverParams:
     limit_iterations: int = 6
     brake_acceleration: float = 20.0  # rad/s²: joints start braking toward a bound at this rate
     max_acceleration: float = 100.0  # rad/s²: no joint is asked for more
+    limit_zone: float = 0.15  # rad before a range bound where a joint's weight falls …
+    limit_scale_min: float = 0.1  # … to this
 
     @classmethod
     def from_robot(cls, robot: Robot, rate_hz: float | None = None, **overrides) -> SolverParams:
@@ -113,78 +115,62 @@ def _stack(rows: list[tuple[np.ndarray, np.ndarray, float]], nv: int) -> _Level:
     return _Level(np.vstack([r[0] for r in rows]), np.concatenate([r[1] for r in rows]))
 
 
-def _levels(ws: Workspace, params: SolverParams, v: np.ndarray, strict: list[_Level],
-            low: _Level, posture: _Level, offset: np.ndarray) -> tuple[np.ndarray, float, float,
-                                                                        int]:
-    """θ̈ = offset + Δ, Δ from the prioritised solve (each level in the null space of the ones
-    above, on the rows minus their part in `offset`):
-    strict levels by the damped pseudo-inverse (eqs. 1–2; the first adds the null-space damping
-    θ̈_D = −W K_D v of eq. 3), then the tracks by the SR-inverse (eqs. 4–7), then the posture.
-    Returns (θ̈, SR damping k of the track level, its manipulability w, rank of the first)."""
-    a = offset.copy()
-    null = ws.eye.copy()
-    rank0, k, w = 0, 0.0, 1.0
-    for i, level in enumerate(strict):
-        if level.jac.shape[0]:
-            s_mat = level.jac @ null
-            pinv, proj, rank = damped_pinv(s_mat)
-            a += null @ (pinv @ (level.rhs - level.jac @ a))
-            null = null - proj
-            if i == 0:
-                rank0 = rank
-        if i == 0:
-            a -= params.nullspace_damping * (null @ v)
-    for j, level in enumerate((low, posture)):
-        if not level.jac.shape[0]:
-            continue
-        s_mat = level.jac @ null
-        star, kk, ww, proj = sr_inverse(s_mat, params.sr_k0, params.sr_w0)
-        a += null @ (star @ (level.rhs - level.jac @ a))
-        null = null - proj
-        if j == 0:
-            k, w = kk, ww
-    return a, k, w, rank0
+def _braking_speed(d: np.ndarray, brake: float, dt: float) -> np.ndarray:
+    """Largest speed v' toward a bound d away that still lets the joint stop at the bound with
+    deceleration `brake`, counting the distance covered during the tick itself:
+    v'² = 2 brake (d − v' dt)."""
+    bdt = brake * dt
+    return np.sqrt(bdt * bdt + 2.0 * brake * d) - bdt
 
 
-def _limit_rows(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, params: SolverParams,
-                active: dict[int, tuple[np.ndarray, np.ndarray, float]]) -> bool:
-    """Rows that keep each joint inside what it can do, added for the joints that need them:
+def joint_acceleration_bounds(ws: Workspace, q: np.ndarray, v: np.ndarray,
+                              params: SolverParams) -> tuple[np.ndarray, np.ndarray]:
+    """Per-joint interval [lo, hi] of θ̈ that keeps each joint inside what it can do:
 
-    - range: it would cross a bound within the next tick (the integrator's own prediction
-      θ + (θ̇ + θ̈ dt) dt), or it moves toward a bound faster than it can stop at
-      `brake_acceleration`. The row brings it to rest at the bound: constant deceleration v²/2d
-      while it approaches, dead-beat (on the bound next tick, at rest the tick after) once there;
-    - speed: it would pass its `max_velocity` (default: the servo's no-load speed): held at it;
-    - acceleration: |θ̈| above `max_acceleration`: held at it.
-    Every target is limited to ±max_acceleration, so the rows themselves stay bounded.
-    True when rows were added."""
+    - its velocity next tick stays within what still lets it stop at its range bound braking at
+      `brake_acceleration` (counting the tick's own travel, so it never passes the bound) — the
+      ranges are parameters of the solve, not only a clamp afterwards;
+    - within its speed limit `max_velocity` (default: the servo's no-load speed);
+    - |θ̈| ≤ `max_acceleration`.
+    When these cannot all hold (already too fast near a bound), the acceleration limit wins."""
     dt, amax = params.dt, params.max_acceleration
-    qj, vj, aj = q[ws.idx_q], v[ws.idx_v], a[ws.idx_v]
-    pred = qj + (vj + aj * dt) * dt
-    up, lo = ws.upper - qj, qj - ws.lower  # distances to the bounds (≥ 0 inside)
-    braking = vj * np.abs(vj) / (2.0 * params.brake_acceleration)  # signed stopping distance
-    hit_up = (pred > ws.upper + 1e-12) | (braking > up)
-    hit_lo = (pred < ws.lower - 1e-12) | (-braking > lo)
-    fast = np.abs(vj + aj * dt) > ws.vmax + 1e-12
-    jerky = np.abs(aj) > amax + 1e-9
+    qj, vj = q[ws.idx_q], v[ws.idx_v]
+    up = np.maximum(ws.upper - qj, 0.0)
+    down = np.maximum(qj - ws.lower, 0.0)
+    v_up = np.minimum(ws.vmax, _braking_speed(up, params.brake_acceleration, dt))
+    v_down = np.minimum(ws.vmax, _braking_speed(down, params.brake_acceleration, dt))
+    hi = np.minimum((v_up - vj) / dt, amax)
+    lo = np.maximum((-v_down - vj) / dt, -amax)
+    return np.minimum(lo, hi), np.maximum(lo, hi)
+
+
+def joint_scale(ws: Workspace, q: np.ndarray, params: SolverParams) -> np.ndarray:
+    """Column scaling of the solve (θ̈ = D x): 1 for the base and for joints away from their
+    bounds, falling smoothly to `limit_scale_min` over the last `limit_zone` rad before a bound.
+    The minimum-norm solutions then move a joint less the nearer it is to its bound, so reaching
+    a bound is gradual instead of a switch (Chan & Dubey's joint-limit weighting)."""
+    scale = np.ones(ws.nv)
+    qj = q[ws.idx_q]
+    dist = np.minimum(ws.upper - qj, qj - ws.lower)
+    zone = np.minimum(params.limit_zone, 0.25 * (ws.upper - ws.lower))
+    s = np.clip(dist / zone, 0.0, 1.0)
+    scale[ws.idx_v] = params.limit_scale_min + (1.0 - params.limit_scale_min) * s * s * (3 - 2 * s)
+    return scale
+
+
+def _limit_rows(ws: Workspace, a: np.ndarray, bounds: tuple[np.ndarray, np.ndarray],
+                active: dict[int, tuple[np.ndarray, np.ndarray, float]]) -> bool:
+    """Add a strict row θ̈_j = bound for each joint whose θ̈_j leaves its interval (an active set
+    over the box of `joint_acceleration_bounds`). True when rows were added."""
+    lo, hi = bounds
+    aj = a[ws.idx_v]
     added = False
-    for i in np.flatnonzero(hit_up | hit_lo | fast | jerky):
+    for i in np.flatnonzero((aj < lo - 1e-9) | (aj > hi + 1e-9)):
         if i in active:
             continue
-        if hit_up[i] or hit_lo[i]:
-            d, toward = (up[i], vj[i]) if hit_up[i] else (lo[i], -vj[i])
-            if toward > 0 and d > toward * dt:
-                target = -np.sign(vj[i]) * vj[i] ** 2 / (2.0 * d)
-            else:
-                bound = ws.upper[i] if hit_up[i] else ws.lower[i]
-                target = (bound - qj[i] - vj[i] * dt) / dt**2
-        elif fast[i]:
-            target = (np.sign(vj[i] + aj[i] * dt) * ws.vmax[i] - vj[i]) / dt
-        else:
-            target = np.sign(aj[i]) * amax
         row = np.zeros(ws.nv)
         row[ws.idx_v[i]] = 1.0
-        active[int(i)] = (row[None, :], np.array([np.clip(target, -amax, amax)]), 0.0)
+        active[int(i)] = (row[None, :], np.array([hi[i] if aj[i] > hi[i] else lo[i]]), 0.0)
         added = True
     return added
 
@@ -202,7 +188,7 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
     high_rows, low_rows, posture_rows = [], [], []
     for c in contacts:
         row = c.row(kin, t)
-        errors[c.name] = float(np.linalg.norm(c.compute_error(kin, c._still)[:3]))
+        errors[c.name] = c.position_error(kin)
         high_rows.append(row)
     for track in tracks:
         jac, rhs, err = track.row(kin, t)
@@ -216,19 +202,35 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
     low, posture = _stack(low_rows, nv), _stack(posture_rows, nv)
     limits: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
 
+    high = _stack(high_rows, nv)
+    bounds = joint_acceleration_bounds(ws, q, v, params)
+    scale = joint_scale(ws, q, params)
+
     def solve_with_limits(extra: list, offset: np.ndarray):
+        """Levels, each in the null space of those before: contacts and user-strict tracks
+        (eqs. 1–2, then the null-space damping of eq. 3), joint ranges/speeds, the correction's
+        base rows when given, tracks (SR-inverse, eqs. 4–7), posture. Strict levels only
+        conflict when the demand is infeasible; then the earlier one wins. Rows for joints that
+        would leave their range are added and the levels below the first solved again."""
+        a0, n0, rank = strict_level(offset, ws.eye, high.jac, high.rhs, scale)
+        a0 = a0 - params.nullspace_damping * scale * (n0 @ (scale * v))
+        extra_level = _stack(extra, nv) if extra else None
         for _ in range(params.limit_iterations + 1):
-            # Strict levels, each exact in the null space of the ones before: contacts and
-            # user-strict tracks, then joint ranges and speeds, then the correction's base rows.
-            # They only conflict when the demand is infeasible; then the earlier level wins.
-            strict = [_stack(high_rows, nv), _stack(list(limits.values()), nv)]
-            if extra:
-                strict.append(_stack(extra, nv))
-            a, k, w, rank = _levels(ws, params, v, strict, low, posture, offset)
-            if not _limit_rows(ws, q, v, a, params, limits):
+            lim = _stack(list(limits.values()), nv)
+            a, null, _ = strict_level(a0, n0, lim.jac, lim.rhs, scale)
+            if extra_level is not None:
+                a, null, _ = strict_level(a, null, extra_level.jac, extra_level.rhs, scale)
+            has_posture = bool(posture.jac.shape[0])
+            a, null, k, w = best_effort_level(a, null, low.jac, low.rhs, scale, params.sr_k0,
+                                              params.sr_w0, need_null=has_posture)
+            if has_posture:
+                a, _, _, _ = best_effort_level(a, null, posture.jac, posture.rhs, scale,
+                                               params.sr_k0, params.sr_w0, need_null=False)
+            if not _limit_rows(ws, a, bounds, limits):
                 break
         # Last resort when the rows could not all be met: no joint is ever asked for more than
-        # max_acceleration (the integrator's clamp then keeps it in range).
+        # max_acceleration. (Range rows that conflict with the contacts give way to them; the
+        # integrator's clamp is then the net.)
         joints = a[ws.idx_v]
         if np.abs(joints).max(initial=0.0) > params.max_acceleration:
             a[ws.idx_v] = np.clip(joints, -params.max_acceleration, params.max_acceleration)
@@ -245,9 +247,14 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
         chk = _check(ws, params, q, v, a, polygon, mu, com, vcom)
         failed = list(chk.failed)
         if params.consistency and not chk.valid:
-            a, k, w, rank = _correct(ws, params, q, v, chk, polygon, mu, com, solve_with_limits)
-            corrected = True
-            chk = _check(ws, params, q, v, a, polygon, mu, com, vcom)
+            fixed = _correct(ws, params, q, v, chk, polygon, mu, com, solve_with_limits)
+            # A correction that needs more than the joints can give (an infeasible demand: the
+            # base would have to accelerate wildly) is no correction: keep the motion as it was
+            # and report it invalid rather than inject that momentum.
+            if np.abs(fixed[0]).max() <= params.max_acceleration + 1e-9:
+                a, k, w, rank = fixed
+                corrected = True
+                chk = _check(ws, params, q, v, a, polygon, mu, com, vcom)
     else:
         chk = Check(np.full(6, np.nan), np.full(2, np.nan), np.nan, np.full(2, np.nan), np.nan,
                     [])

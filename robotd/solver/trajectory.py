@@ -31,6 +31,11 @@ class Trajectory:
             raise ValueError("keyframe times must be strictly increasing")
         self.times, self.values, self.interpolation = t, x, interpolation
         self.dim = x.shape[1]
+        zero = np.zeros(self.dim)
+        zero.flags.writeable = False
+        first, last = x[0].copy(), x[-1].copy()
+        first.flags.writeable = last.flags.writeable = False
+        self._first, self._last = Sample(first, zero, zero), Sample(last, zero, zero)
         rest = [(1, np.zeros(self.dim)), (2, np.zeros(self.dim))]
         self._spline = (make_interp_spline(t, x, k=5, bc_type=(rest, rest), axis=0)
                         if interpolation == "spline" and len(t) >= 2 else None)
@@ -43,13 +48,17 @@ class Trajectory:
     def end(self) -> float:
         return float(self.times[-1])
 
+    def is_constant_at(self, t: float, margin: float = 0.0) -> bool:
+        """True when the target neither moves at t nor within `margin` of it."""
+        return len(self.times) == 1 or t - margin >= self.times[-1] or t + margin <= self.times[0]
+
     def sample(self, t: float) -> Sample:
+        """Value, velocity and acceleration at t (read-only arrays: copy before changing)."""
         times, values = self.times, self.values
-        zero = np.zeros(self.dim)
         if t <= times[0]:
-            return Sample(values[0].copy(), zero, zero.copy())
+            return self._first
         if t >= times[-1]:
-            return Sample(values[-1].copy(), zero, zero.copy())
+            return self._last
         if self._spline is not None:
             s = self._spline
             return Sample(s(t), s(t, nu=1), s(t, nu=2))

@@ -6,6 +6,7 @@ r̈_ref = r̈_d + K_d (ṙ_d − ṙ) + K_p (r_d − r); its row in the solve is
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Literal
@@ -87,18 +88,21 @@ class Track(ABC):
     def clip_error(self, error: np.ndarray) -> np.ndarray:
         """The error the feedback acts on, limited to `max_error` (norm): an unreachable target
         then asks for a bounded acceleration instead of one that grows with the distance."""
-        norm = float(np.linalg.norm(error))
-        return error * (self.max_error / norm) if norm > self.max_error else error
+        sq = float(error @ error)
+        limit = self.max_error
+        return error * (limit / math.sqrt(sq)) if sq > limit * limit else error
 
-    def reference_acceleration(self, kin: Kinematics, target: Sample) -> np.ndarray:
+    def reference_acceleration(self, kin: Kinematics, target: Sample,
+                               error: np.ndarray | None = None) -> np.ndarray:
         g = self.gains
-        error = self.clip_error(self.compute_error(kin, target))
+        if error is None:
+            error = self.compute_error(kin, target)
         return (target.acceleration + g.kd * (target.velocity - self.compute_rate(kin))
-                + g.kp * error)
+                + g.kp * self.clip_error(error))
 
     def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
         """(J, r̈_ref − J̇v, |error|) of this track at time t."""
         target = self.target(t)
-        rhs = self.reference_acceleration(kin, target) - self.compute_drift(kin)
-        error = float(np.linalg.norm(self.compute_error(kin, target)))
-        return self.compute_jacobian(kin), rhs, error
+        error = self.compute_error(kin, target)
+        rhs = self.reference_acceleration(kin, target, error) - self.compute_drift(kin)
+        return self.compute_jacobian(kin), rhs, math.sqrt(float(error @ error))

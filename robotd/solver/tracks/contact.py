@@ -23,6 +23,8 @@ class ContactTrack(Track):
         self.reference = reference
         super().__init__(contact.name, None, priority="high", gains=gains, relative=False)
         self._still = Sample(reference, np.zeros(6), np.zeros(6))
+        self._ref_p = reference.translation.copy()
+        self._ref_r = reference.rotation.copy()
 
     @classmethod
     def at_current_pose(cls, contact: Contact, kin: Kinematics, gains: Gains) -> ContactTrack:
@@ -41,14 +43,25 @@ class ContactTrack(Track):
         return kin.frame(self.frame_id)[2]
 
     def clip_error(self, error: np.ndarray) -> np.ndarray:
-        return np.concatenate([Track.clip_error(self, error[:3]),
-                               Track.clip_error(self, error[3:])])
+        out = error.copy()
+        limit2 = self.max_error * self.max_error
+        for part in (slice(0, 3), slice(3, 6)):
+            sq = float(error[part] @ error[part])
+            if sq > limit2:
+                out[part] *= self.max_error / np.sqrt(sq)
+        return out
+
+    def position_error(self, kin: Kinematics) -> float:
+        """|p_ref − p| of the sole frame [m] (the drift of the contact)."""
+        d = self.reference.translation - kin.placement(self.frame_id).translation
+        return float(np.sqrt(d @ d))
 
     def target(self, t: float) -> Sample:
         return self._still
 
     def compute_error(self, kin: Kinematics, target: Sample) -> np.ndarray:
         m = kin.placement(self.frame_id)
-        ref = self.reference
-        return np.concatenate([ref.translation - m.translation,
-                               pin.log3(ref.rotation @ m.rotation.T)])
+        out = np.empty(6)
+        out[:3] = self._ref_p - m.translation
+        out[3:] = pin.log3(self._ref_r @ m.rotation.T)
+        return out

@@ -24,6 +24,7 @@ class FrameOrientationTrack(Track):
 
     def __init__(self, name: str, frame_id: int, trajectory=None, **kw):
         self.frame_id = frame_id
+        self._held: dict[bool, Sample] = {}
         super().__init__(name, trajectory, **kw)
 
     def compute_value(self, kin: Kinematics) -> np.ndarray:
@@ -46,8 +47,23 @@ class FrameOrientationTrack(Track):
             return rot @ self.origin
         return rot
 
+    def bind(self, kin: Kinematics) -> None:
+        super().bind(kin)
+        self._held: dict[bool, Sample] = {}
+
+    def set_trajectory(self, trajectory, relative: bool | None = None) -> None:
+        super().set_trajectory(trajectory, relative)
+        self._held = {}
+
     def target(self, t: float) -> Sample:
         """value: the target rotation matrix; velocity, acceleration: ω_d, ω̇_d (world)."""
+        traj = self.trajectory
+        if traj.is_constant_at(t, _H):  # before the first or after the last keyframe: cached
+            after = t > traj.times[0]
+            held = self._held.get(after)
+            if held is None:
+                held = self._held[after] = Sample(self._rotation(t), np.zeros(3), np.zeros(3))
+            return held
         r0, r1, r2 = self._rotation(t - _H), self._rotation(t), self._rotation(t + _H)
         w_back = pin.log3(r1 @ r0.T) / _H
         w_fwd = pin.log3(r2 @ r1.T) / _H
