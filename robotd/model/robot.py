@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +41,11 @@ class Contact:
     polygon: np.ndarray  # K×2 corners in the frame's xy plane, counter-clockwise [m]
     mu: float
     active: bool
+    corners: np.ndarray = field(init=False, repr=False)  # K×3 in the contact frame (z = 0)
+
+    def __post_init__(self) -> None:
+        corners = np.column_stack([self.polygon, np.zeros(len(self.polygon))])
+        object.__setattr__(self, "corners", corners)
 
 
 @dataclass
@@ -73,8 +78,7 @@ class Robot:
 def sole_corners(data: pin.Data, contact: Contact) -> np.ndarray:
     """World coordinates (K×3) of a contact's sole corners; frame placements must be current."""
     placement = data.oMf[contact.frame_id]
-    local = np.column_stack([contact.polygon, np.zeros(len(contact.polygon))])
-    return local @ placement.rotation.T + placement.translation
+    return contact.corners @ placement.rotation.T + placement.translation
 
 
 def find_frame(model: pin.Model, name: str) -> int:

@@ -3,6 +3,7 @@ tests, the capture point, and the admissible wrench used by the correction (sect
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,15 +13,25 @@ from robotd.geometry import convex_hull
 GRAVITY = 9.81
 
 
-def signed_margin(poly: np.ndarray, p: np.ndarray) -> float:
+def _edges(poly: np.ndarray) -> list[tuple[float, float, float, float]]:
+    """(corner x, corner y, inward unit normal x, y) of each edge of a CCW polygon."""
+    pts = poly.tolist()
+    out = []
+    for (ax, ay), (bx, by) in zip(pts, pts[1:] + pts[:1], strict=True):
+        ex, ey = bx - ax, by - ay
+        length = math.hypot(ex, ey)
+        if length > 1e-12:
+            out.append((ax, ay, -ey / length, ex / length))
+    return out
+
+
+def signed_margin(poly: np.ndarray, p, edges: list | None = None) -> float:
     """Distance of p inside a counter-clockwise convex polygon (negative outside)."""
     if len(poly) < 3:
-        return -np.inf
-    a = poly
-    e = np.roll(poly, -1, axis=0) - a
-    length = np.hypot(e[:, 0], e[:, 1])
-    d = (e[:, 0] * (p[1] - a[:, 1]) - e[:, 1] * (p[0] - a[:, 0])) / length
-    return float(np.min(d))
+        return -math.inf
+    px, py = float(p[0]), float(p[1])
+    return min(nx * (px - ax) + ny * (py - ay)
+               for ax, ay, nx, ny in (edges if edges is not None else _edges(poly)))
 
 
 def shrink(poly: np.ndarray, margin: float) -> np.ndarray:
@@ -96,16 +107,18 @@ def check(wrench: np.ndarray, polygon: np.ndarray, mu: float, com: np.ndarray,
           vcom: np.ndarray, capture_margin: float, z0: float = 0.0,
           check_capture: bool = True) -> Check:
     """The three validity tests of eq. (8) and the capture-point viability margin."""
-    f = wrench[:3]
-    zmp = zmp_of(wrench, z0)
-    margin = signed_margin(polygon, zmp)
-    omega = np.sqrt(GRAVITY / max(com[2] - z0, 1e-3))
-    xi = com[:2] + vcom[:2] / omega
-    xi_margin = signed_margin(polygon, xi)
+    fx, fy, fz, nx, ny, _ = wrench.tolist()
+    den = fz if abs(fz) > 1e-9 else 1e-9
+    zmp = np.array([(-ny + z0 * fx) / den, (nx + z0 * fy) / den])
+    edges = _edges(polygon) if len(polygon) >= 3 else []
+    margin = signed_margin(polygon, zmp, edges)
+    omega = math.sqrt(GRAVITY / max(float(com[2]) - z0, 1e-3))
+    xi = np.array([com[0] + vcom[0] / omega, com[1] + vcom[1] / omega])
+    xi_margin = signed_margin(polygon, xi, edges)
     failed = []
-    if not f[2] > 0:
+    if not fz > 0:
         failed.append("pull")  # the ground can only push
-    if np.hypot(f[0], f[1]) > mu * max(f[2], 0.0):
+    if math.hypot(fx, fy) > mu * max(fz, 0.0):
         failed.append("friction")
     if margin < 0:
         failed.append("zmp")

@@ -28,20 +28,30 @@ def _cho_solve(c: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _min_eig_bound(c: np.ndarray, g: np.ndarray) -> float:
-    """A lower estimate of the smallest eigenvalue of g from its Cholesky factor (LAPACK's
-    reciprocal condition estimate, within a small factor of the truth)."""
+    """An estimate of the smallest eigenvalue of g from its Cholesky factor: LAPACK's reciprocal
+    condition estimate times the norm (within a small factor of the truth). The cheap pivot test
+    comes first: λ_min ≤ min L_ii², so a small pivot already means ill-conditioned."""
+    pivot = float(np.min(np.diagonal(c)))
+    pivot2 = pivot * pivot
+    if pivot2 < 1e-12:
+        return pivot2
     anorm = float(np.abs(g).sum(axis=0).max())
     rcond, _ = lapack.dpocon(c, anorm, uplo="L")
     return rcond * anorm / g.shape[0]
 
 
-def strict_level(a: np.ndarray, null: np.ndarray, jac: np.ndarray, rhs: np.ndarray,
+def strict_level(a: np.ndarray, null: np.ndarray | None, jac: np.ndarray, rhs: np.ndarray,
                  scale: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """Exact in the null space (small singular values damped). Returns (a, N, rank)."""
-    m = jac.shape[0]
+    """Exact in the null space (small singular values damped; `null` None: no level above).
+    Returns (a, N, rank)."""
+    m, n = jac.shape
+    if null is None:
+        null = np.eye(n)
+        s_mat = jac * scale
+    else:
+        s_mat = (jac * scale) @ null
     if m == 0:
         return a, null, 0
-    s_mat = (jac * scale) @ null
     d = rhs - jac @ a
     g = s_mat @ s_mat.T
     c = _cholesky(g)

@@ -212,7 +212,7 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
         base rows when given, tracks (SR-inverse, eqs. 4–7), posture. Strict levels only
         conflict when the demand is infeasible; then the earlier one wins. Rows for joints that
         would leave their range are added and the levels below the first solved again."""
-        a0, n0, rank = strict_level(offset, ws.eye, high.jac, high.rhs, scale)
+        a0, n0, rank = strict_level(offset, None, high.jac, high.rhs, scale)
         a0 = a0 - params.nullspace_damping * scale * (n0 @ (scale * v))
         extra_level = _stack(extra, nv) if extra else None
         for _ in range(params.limit_iterations + 1):

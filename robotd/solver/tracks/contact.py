@@ -42,6 +42,18 @@ class ContactTrack(Track):
     def compute_drift(self, kin: Kinematics) -> np.ndarray:
         return kin.frame(self.frame_id)[2]
 
+    def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """The generic row, written out: this one runs twice per tick on every robot."""
+        jac, twist, drift = kin.frame(self.frame_id)
+        m = kin.placement(self.frame_id)
+        error = np.empty(6)
+        error[:3] = self._ref_p - m.translation
+        error[3:] = pin.log3(self._ref_r @ m.rotation.T)
+        sq = float(error @ error)
+        g = self.gains
+        rhs = g.kp * self.clip_error(error) - g.kd * twist - drift
+        return jac, rhs, float(np.sqrt(sq))
+
     def clip_error(self, error: np.ndarray) -> np.ndarray:
         out = error.copy()
         limit2 = self.max_error * self.max_error
