@@ -151,6 +151,38 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_mockbus(args: argparse.Namespace) -> int:
+    from robotd.bus.mock.serve import serve
+
+    return serve(load_robot(args.config), args)
+
+
+def cmd_scan(args: argparse.Namespace) -> int:
+    from robotd.bus.scan import compare, scan
+
+    protocols = [float(args.protocol)] if args.protocol else None
+    found = scan(args.port, args.baud or None, protocols)
+    if args.json:
+        print(json.dumps([{"id": f.id, "model": f.model, "model_number": f.model_number,
+                           "firmware": f.firmware, "baudrate": f.baudrate,
+                           "protocol": f.protocol} for f in found]))
+    else:
+        print(f"{len(found)} servo(s) on {args.port}")
+        for f in found:
+            print(f"  id {f.id:>3}  {f.model:<14} model {f.model_number:<5} firmware "
+                  f"{f.firmware if f.firmware is not None else '?':<4} {f.baudrate:>8} bit/s  "
+                  f"protocol {f.protocol}")
+    if args.config:
+        problems = compare(found, load_robot(args.config))
+        for line in problems:
+            print(line, file=sys.stderr if args.json else sys.stdout)
+        if problems:
+            return 1
+        if not args.json:
+            print(f"matches {args.config}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="robotd", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -171,6 +203,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("recording", help=".npz from generate, simulate or record")
     p.add_argument("-o", "--output", required=True, help="output directory")
     p.set_defaults(func=cmd_plot)
+    p = sub.add_parser("mockbus", help="serve a robot's virtual servos on a pseudo-terminal")
+    p.add_argument("--config", required=True, help="robot YAML file (servo ids and models)")
+    p.add_argument("--trace", help="JSONL of every instruction received and register change")
+    p.add_argument("--link", help="also keep a symlink at this path to the current pty")
+    p.add_argument("--silent", action="append", default=[], metavar="ID:START[:DUR]",
+                   help="servo ID stops answering at START s for DUR s (default: for good)")
+    p.add_argument("--overload", action="append", default=[], metavar="ID:T",
+                   help="overload shutdown of servo ID at T s")
+    p.add_argument("--vanish", action="append", default=[], metavar="START:DUR",
+                   help="the whole bus disappears (pty closed) at START s for DUR s")
+    p.add_argument("--corrupt", type=float, default=0.0, help="fraction of reply bytes flipped")
+    p.add_argument("--delay", type=float, default=0.0, help="extra reply delay [s]")
+    p.add_argument("--seed", type=int, default=0, help="seed of the corruption")
+    p.set_defaults(func=cmd_mockbus)
+    p = sub.add_parser("scan", help="find every servo on a port (all baud rates, protocols)")
+    p.add_argument("--port", required=True, help="serial device, e.g. /dev/ttyUSB0")
+    p.add_argument("--baud", type=int, action="append", help="baud rate(s) to try")
+    p.add_argument("--protocol", choices=["1", "2"], help="only this protocol")
+    p.add_argument("--config", help="compare with this robot config")
+    p.add_argument("--json", action="store_true", help="one JSON list of the servos found")
+    p.set_defaults(func=cmd_scan)
     p = sub.add_parser("config-reference", help="print the config reference (Markdown)")
     p.set_defaults(func=cmd_config_reference)
     return parser

@@ -1,0 +1,413 @@
+"""A chain of virtual servos answering Dynamixel instructions byte for byte, with faults and a
+trace. Attach it in-process (`MockPort`, for dynamixel_sdk) or over a pseudo-terminal (`pty`)."""
+
+from __future__ import annotations
+
+import json
+import random
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import IO
+
+from robotd.bus.mock import codec
+from robotd.bus.mock.servo import (
+    ACCESS,
+    CRC_ERROR,
+    DATA_LENGTH,
+    INSTRUCTION_ERROR,
+    P1_CHECKSUM,
+    P1_INSTRUCTION,
+    VirtualServo,
+)
+from robotd.bus.servo_model import ServoModel
+
+NAMES = {0x01: "ping", 0x02: "read", 0x03: "write", 0x04: "reg_write", 0x05: "action",
+         0x06: "factory_reset", 0x08: "reboot", 0x10: "clear", 0x82: "sync_read",
+         0x83: "sync_write", 0x8A: "fast_sync_read", 0x92: "bulk_read", 0x93: "bulk_write",
+         0x9A: "fast_bulk_read"}
+
+
+@dataclass
+class Window:
+    start: float  # s since the bus started
+    duration: float = float("inf")
+
+    def covers(self, t: float) -> bool:
+        return self.start <= t < self.start + self.duration
+
+
+@dataclass
+class Faults:
+    """What can go wrong, settable from flags or from tests."""
+
+    silent: dict[int, list[Window]] = field(default_factory=dict)  # id → when it stops answering
+    corrupt_fraction: float = 0.0  # share of reply bytes flipped
+    delay: float = 0.0  # s added before every reply
+    overload: dict[int, float] = field(default_factory=dict)  # id → time of an overload shutdown
+    vanish: list[Window] = field(default_factory=list)  # the whole bus gone (pty closed)
+
+    def is_silent(self, dxl_id: int, t: float) -> bool:
+        return any(w.covers(t) for w in self.silent.get(dxl_id, []))
+
+    def vanished(self, t: float) -> bool:
+        return any(w.covers(t) for w in self.vanish)
+
+
+@dataclass
+class Reply:
+    data: bytes
+    delay: float  # s after the instruction (or the previous reply) ends before this one starts
+
+
+class MockBus:
+    """The servo side of a bus: `feed(bytes)` returns the replies, in order, with their delays."""
+
+    def __init__(self, servos: list[VirtualServo], protocol: float = 2.0, baudrate: int = 1_000_000,
+                 faults: Faults | None = None, trace: IO[str] | None = None, seed: int = 0,
+                 clock: Callable[[], float] = time.monotonic):
+        self.servos = {s.id: s for s in servos}
+        self.protocol = protocol
+        self.baudrate = baudrate
+        self.faults = faults or Faults()
+        self.trace = trace
+        self.clock = clock
+        self.t0 = clock()
+        self.framer = codec.Framer(protocol)
+        self.rng = random.Random(seed)
+        self.lock = threading.Lock()
+        self.instructions = 0  # count of instructions received
+        self.bytes_in = 0
+        self.bytes_out = 0
+
+    @classmethod
+    def from_table(cls, servos: dict[int, ServoModel], baudrate: int = 1_000_000, **kw) -> MockBus:
+        """Servos id → model, each starting away from its centre with a stale goal register."""
+        chain = []
+        protocols = {m.protocol for m in servos.values()}
+        code = {v: k for k, v in next(iter(servos.values())).baud_codes.items()}.get(baudrate, 1)
+        for dxl_id, model in sorted(servos.items()):
+            span = model.position_max_ticks - model.position_min_ticks
+            offset = ((dxl_id * 37) % 41 - 20) / 400 * span  # ±5 % of the span, per id
+            centre = model.center_ticks
+            chain.append(VirtualServo(dxl_id, model, code, centre + offset,
+                                      goal_stale=int(centre - offset * 3)))
+        return cls(chain, protocols.pop() if len(protocols) == 1 else 2.0, baudrate, **kw)
+
+    def now(self) -> float:
+        return self.clock() - self.t0
+
+    # --- the wire -------------------------------------------------------------------------
+    def feed(self, data: bytes) -> list[Reply]:
+        with self.lock:
+            self.bytes_in += len(data)
+            replies: list[Reply] = []
+            for inst in self.framer.feed(data):
+                replies.extend(self._handle(inst))
+            for r in replies:
+                self.bytes_out += len(r.data)
+            return replies
+
+    def _reply_delay(self, servo: VirtualServo) -> float:
+        return servo.get("return_delay_time") * 2e-6 + self.faults.delay
+
+    def _corrupt(self, data: bytes) -> bytes:
+        f = self.faults.corrupt_fraction
+        if f <= 0:
+            return data
+        out = bytearray(data)
+        for i in range(len(out)):
+            if self.rng.random() < f:
+                out[i] ^= 1 << self.rng.randrange(8)
+        return bytes(out)
+
+    def _log(self, **event) -> None:
+        if self.trace is not None:
+            event["t"] = round(self.clock(), 6)
+            self.trace.write(json.dumps(event) + "\n")
+
+    def _events(self, t: float) -> None:
+        for dxl_id, at in list(self.faults.overload.items()):
+            if t >= at and dxl_id in self.servos:
+                self.servos[dxl_id].overload()
+                del self.faults.overload[dxl_id]
+                self._log(event="fault", kind="overload", id=dxl_id)
+
+    def _live(self, dxl_id: int, t: float) -> VirtualServo | None:
+        servo = self.servos.get(dxl_id)
+        if servo is None or self.faults.is_silent(dxl_id, t):
+            return None
+        servo.update(self.clock())
+        return servo
+
+    # --- instructions ---------------------------------------------------------------------
+    def _handle(self, inst: codec.Instruction) -> list[Reply]:
+        t = self.now()
+        self.instructions += 1
+        self._events(t)
+        name = NAMES.get(inst.instruction, f"0x{inst.instruction:02x}")
+        if inst.protocol == 1.0:
+            return self._handle1(inst, name, t)
+        if not inst.crc_ok:
+            self._log(dir="rx", inst=name, id=inst.id, crc="bad")
+            servo = self._live(inst.id, t) if inst.id != codec.BROADCAST else None
+            return [self._status(servo, CRC_ERROR)] if servo else []
+        p = inst.params
+        handler = getattr(self, f"_{name}", None)
+        if handler is None:
+            self._log(dir="rx", inst=name, id=inst.id)
+            servo = self._live(inst.id, t)
+            return [self._status(servo, INSTRUCTION_ERROR)] if servo else []
+        return handler(inst.id, p, t)
+
+    def _status(self, servo: VirtualServo, error: int, params: bytes = b"") -> Reply:
+        data = codec.status2(servo.id, error | servo.alert(), params)
+        return Reply(self._corrupt(data), self._reply_delay(servo))
+
+    def _answers(self, servo: VirtualServo, kind: str) -> bool:
+        """Status Return Level: 0 ping only, 1 ping and reads, 2 everything."""
+        level = servo.get("status_return_level")
+        return kind == "ping" or level >= 2 or (level == 1 and kind == "read")
+
+    def _targets(self, dxl_id: int, t: float) -> list[VirtualServo]:
+        if dxl_id == codec.BROADCAST:
+            return [s for i, s in sorted(self.servos.items()) if self._live(i, t)]
+        servo = self._live(dxl_id, t)
+        return [servo] if servo else []
+
+    def _ping(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+        self._log(dir="rx", inst="ping", id=dxl_id)
+        return [self._status(servo, 0, servo.get("model_number").to_bytes(2, "little")
+                             + bytes([servo.get("firmware_version")]))
+                for servo in self._targets(dxl_id, t)]
+
+    def _read(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+        if len(p) < 4:
+            servo = self._live(dxl_id, t)
+            return [self._status(servo, DATA_LENGTH)] if servo else []
+        addr, length = int.from_bytes(p[:2], "little"), int.from_bytes(p[2:4], "little")
+        self._log(dir="rx", inst="read", id=dxl_id, addr=addr, len=length)
+        servo = self._live(dxl_id, t) if dxl_id != codec.BROADCAST else None
+        if servo is None:
+            return []
+        err, data = servo.read(addr, length)
+        return [self._status(servo, err, data)] if self._answers(servo, "read") else []
+
+    def _write(self, dxl_id: int, p: bytes, t: float, reg: bool = False) -> list[Reply]:
+        if len(p) < 3:
+            servo = self._live(dxl_id, t)
+            return [self._status(servo, DATA_LENGTH)] if servo else []
+        addr, data = int.from_bytes(p[:2], "little"), p[2:]
+        self._log(dir="rx", inst="reg_write" if reg else "write", id=dxl_id, addr=addr,
+                  len=len(data), value=int.from_bytes(data, "little"))
+        out = []
+        for servo in self._targets(dxl_id, t):
+            if reg:
+                servo.pending = (addr, data)
+                err = 0
+            else:
+                err = self._apply(servo, addr, data)
+            if dxl_id != codec.BROADCAST and self._answers(servo, "write"):
+                out.append(self._status(servo, err))
+        return out
+
+    def _reg_write(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+        return self._write(dxl_id, p, t, reg=True)
+
+    def _apply(self, servo: VirtualServo, addr: int, data: bytes) -> int:
+        err, changes = servo.write(addr, data, self.clock())
+        for item, value in changes:
+            self._log(event="reg", id=servo.id, item=item, value=value)
+        return err
+
+    def _action(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+        self._log(dir="rx", inst="action", id=dxl_id)
+        out = []
+        for servo in self._targets(dxl_id, t):
+            err = 0
+            if servo.pending is not None:
+                err = self._apply(servo, *servo.pending)
+                servo.pending = None
+            if dxl_id != codec.BROADCAST and self._answers(servo, "write"):
+                out.append(self._status(servo, err))
+        return out
+
+    def _reboot(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+        self._log(dir="rx", inst="reboot", id=dxl_id)
+        out = []
+        for servo in self._targets(dxl_id, t):
+            if dxl_id != codec.BROADCAST:
+                out.append(self._status(servo, 0))
+            servo.reboot(self.clock())
+            self._log(event="reboot", id=servo.id)
+        return out
+
+    def _factory_reset(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+        self._log(dir="rx", inst="factory_reset", id=dxl_id)
+        out = []
+        for servo in self._targets(dxl_id, t):
+            if servo.torque:
+                out.append(self._status(servo, ACCESS))
+                continue
+            servo.table[:] = servo.defaults
+            out.append(self._status(servo, 0))
+        return out if dxl_id != codec.BROADCAST else []
+
+    def _clear(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+        self._log(dir="rx", inst="clear", id=dxl_id)
+        return [self._status(s, 0) for s in self._targets(dxl_id, t)
+                if dxl_id != codec.BROADCAST]
+
+    def _sync_write(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+        addr, length = int.from_bytes(p[:2], "little"), int.from_bytes(p[2:4], "little")
+        values = {}
+        i = 4
+        while length and i + 1 + length <= len(p):
+            sid, data = p[i], p[i + 1: i + 1 + length]
+            values[sid] = int.from_bytes(data, "little")
+            servo = self._live(sid, t)
+            if servo is not None:
+                self._apply(servo, addr, data)
+            i += 1 + length
+        self._log(dir="rx", inst="sync_write", ids=list(values), addr=addr, len=length,
+                  values={str(k): v for k, v in values.items()})
+        return []
+
+    def _bulk_write(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+        i, ids = 0, []
+        while i + 5 <= len(p):
+            sid = p[i]
+            addr = int.from_bytes(p[i + 1: i + 3], "little")
+            length = int.from_bytes(p[i + 3: i + 5], "little")
+            data = p[i + 5: i + 5 + length]
+            servo = self._live(sid, t)
+            if servo is not None:
+                self._apply(servo, addr, data)
+            ids.append(sid)
+            i += 5 + length
+        self._log(dir="rx", inst="bulk_write", ids=ids)
+        return []
+
+    def _sync_read(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+        addr, length = int.from_bytes(p[:2], "little"), int.from_bytes(p[2:4], "little")
+        ids = list(p[4:])
+        self._log(dir="rx", inst="sync_read", ids=ids, addr=addr, len=length)
+        return self._chain([(sid, addr, length) for sid in ids], t)
+
+    def _bulk_read(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+        reqs = [(p[i], int.from_bytes(p[i + 1: i + 3], "little"),
+                 int.from_bytes(p[i + 3: i + 5], "little")) for i in range(0, len(p) - 4, 5)]
+        self._log(dir="rx", inst="bulk_read", ids=[r[0] for r in reqs])
+        return self._chain(reqs, t)
+
+    def _chain(self, reqs: list[tuple[int, int, int]], t: float) -> list[Reply]:
+        """Sync/bulk read: each servo answers with its own status packet, in the order asked,
+        after the one before it; a silent servo is skipped (the others still answer)."""
+        out = []
+        for sid, addr, length in reqs:
+            servo = self._live(sid, t)
+            if servo is not None:
+                err, data = servo.read(addr, length)
+                out.append(self._status(servo, err, data))
+        return out
+
+    def _fast_sync_read(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+        addr, length = int.from_bytes(p[:2], "little"), int.from_bytes(p[2:4], "little")
+        ids = list(p[4:])
+        self._log(dir="rx", inst="fast_sync_read", ids=ids, addr=addr, len=length)
+        return self._fast([(sid, addr, length) for sid in ids], t)
+
+    def _fast_bulk_read(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+        reqs = [(p[i], int.from_bytes(p[i + 1: i + 3], "little"),
+                 int.from_bytes(p[i + 3: i + 5], "little")) for i in range(0, len(p) - 4, 5)]
+        self._log(dir="rx", inst="fast_bulk_read", ids=[r[0] for r in reqs])
+        return self._fast(reqs, t)
+
+    def _fast(self, reqs: list[tuple[int, int, int]], t: float) -> list[Reply]:
+        """Fast sync/bulk read: one status packet from 0xFE holding [ERR, ID, data, CRC] per
+        servo, each CRC over the packet so far (so the last one is the packet's CRC). A silent
+        servo breaks the chain: the packet stops where it should have answered and its length
+        field no longer matches — the host sees a corrupt or timed-out reply. Not byte-stuffed,
+        as dynamixel_sdk's fast-read parser expects."""
+        pieces, first = [], None
+        for sid, addr, length in reqs:
+            servo = self._live(sid, t)
+            if servo is None:
+                break
+            first = first or servo
+            err, data = servo.read(addr, length)
+            pieces.append(bytes([err | servo.alert(), sid]) + data)
+        if first is None:
+            return []
+        full = 1 + sum(length + 4 for _, _, length in reqs)  # what the whole chain sends
+        out = bytearray(codec.HEADER2 + bytes([codec.BROADCAST, full & 0xFF, full >> 8,
+                                               codec.STATUS]))
+        for piece in pieces:
+            out += piece
+            crc = codec.crc16(out)
+            out += bytes([crc & 0xFF, crc >> 8])
+        return [Reply(self._corrupt(bytes(out)), self._reply_delay(first))]
+
+    # --- Protocol 1.0 -----------------------------------------------------------------------
+    def _handle1(self, inst: codec.Instruction, name: str, t: float) -> list[Reply]:
+        servo = self._live(inst.id, t) if inst.id != codec.BROADCAST else None
+        p = inst.params
+        if not inst.crc_ok:
+            self._log(dir="rx", inst=name, id=inst.id, checksum="bad")
+            return [self._status1(servo, P1_CHECKSUM)] if servo else []
+        self._log(dir="rx", inst=name, id=inst.id, params=list(p))
+        if inst.instruction == 0x01:
+            return [self._status1(s, 0) for s in self._targets(inst.id, t)][:1] \
+                if inst.id != codec.BROADCAST else []
+        if inst.instruction == 0x02 and servo:
+            err, data = servo.read(p[0], p[1]) if len(p) >= 2 else (P1_INSTRUCTION, b"")
+            return [self._status1(servo, err and P1_INSTRUCTION, data)]
+        if inst.instruction in (0x03, 0x04) and len(p) >= 2:
+            out = []
+            for s in self._targets(inst.id, t):
+                if inst.instruction == 0x04:
+                    s.pending = (p[0], p[1:])
+                    err = 0
+                else:
+                    err = self._apply(s, p[0], p[1:])
+                if inst.id != codec.BROADCAST:
+                    out.append(self._status1(s, _p1_error(err)))
+            return out
+        if inst.instruction == 0x05:
+            for s in self._targets(inst.id, t):
+                if s.pending is not None:
+                    self._apply(s, *s.pending)
+                    s.pending = None
+            return []
+        if inst.instruction == 0x83 and len(p) >= 2:
+            addr, length = p[0], p[1]
+            for i in range(2, len(p) - length, length + 1):
+                s = self._live(p[i], t)
+                if s is not None:
+                    self._apply(s, addr, p[i + 1: i + 1 + length])
+            return []
+        if inst.instruction == 0x92:
+            reqs = [(p[i + 1], p[i + 2], p[i]) for i in range(1, len(p) - 2, 3)]
+            out = []
+            for sid, addr, length in reqs:
+                s = self._live(sid, t)
+                if s is not None:
+                    out.append(self._status1(s, 0, s.read(addr, length)[1]))
+            return out
+        return [self._status1(servo, P1_INSTRUCTION)] if servo else []
+
+    def _status1(self, servo: VirtualServo, error: int, params: bytes = b"") -> Reply:
+        data = codec.status1(servo.id, error | servo.p1_error, params)
+        return Reply(self._corrupt(data), self._reply_delay(servo))
+
+
+def _p1_error(err: int) -> int:
+    """Protocol 2.0 style error code from VirtualServo.write → Protocol 1.0 error bits."""
+    from robotd.bus.mock.servo import DATA_LIMIT, P1_ANGLE_LIMIT, P1_RANGE
+
+    if err == 0:
+        return 0
+    if err in (DATA_LIMIT, P1_RANGE):
+        return P1_ANGLE_LIMIT
+    return P1_INSTRUCTION if err in (ACCESS, DATA_LENGTH) else err

@@ -1,0 +1,221 @@
+"""A virtual Dynamixel: its control table (from the model data), access rules and motion."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from robotd.bus.servo_model import ServoModel
+
+# Status error codes (low 7 bits of the status packet's error byte, Protocol 2.0).
+RESULT_FAIL, INSTRUCTION_ERROR, CRC_ERROR, DATA_RANGE, DATA_LENGTH, DATA_LIMIT, ACCESS = range(1, 8)
+ALERT = 0x80
+OVERLOAD_BIT = 5
+FIRMWARE = 46
+
+# Protocol 1.0 status error bits.
+P1_ANGLE_LIMIT, P1_RANGE, P1_CHECKSUM, P1_OVERLOAD, P1_INSTRUCTION = 0x02, 0x08, 0x10, 0x20, 0x40
+
+
+@dataclass
+class VirtualServo:
+    """One servo. `position` is the shaft position in ticks (a float: motion is continuous)."""
+
+    id: int
+    model: ServoModel
+    baud_code: int
+    position: float
+    goal_stale: int
+    time_constant: float = 0.02  # s, first-order lag of the position loop
+    table: bytearray = field(init=False)
+    defaults: bytes = field(init=False)
+    last_update: float = 0.0
+    velocity: float = 0.0  # ticks/s
+    pending: tuple[int, bytes] | None = None  # reg write waiting for action
+    watchdog_deadline: float | None = None
+    p1_error: int = 0  # Protocol 1.0 has no error register: the status error bits
+
+    def __post_init__(self) -> None:
+        m = self.model
+        size = max(i.address + i.size for i in m.items.values()) + 1
+        self.table = bytearray(size)
+        self.set("model_number", m.model_number)
+        self.set("firmware_version", FIRMWARE)
+        self.set("id", self.id)
+        self.set("baud_rate", self.baud_code)
+        self.set("return_delay_time", 250)
+        if m.protocol == 2.0:
+            self.set("operating_mode", m.position_mode or 3)
+            self.set("max_position_limit", m.position_max_ticks)
+            self.set("min_position_limit", m.position_min_ticks)
+            self.set("velocity_limit", int(m.max_speed_rpm / m.velocity_unit_rpm))
+            self.set("temperature_limit", 80)
+            self.set("shutdown", 52)
+            self.set("status_return_level", 2)
+            self.set("present_input_voltage", int(m.nominal_voltage * 10))
+        else:
+            self.set("cw_angle_limit", m.position_min_ticks)
+            self.set("ccw_angle_limit", m.position_max_ticks)
+            self.set("status_return_level", 2)
+            self.set("max_torque", 1023)
+            self.set("torque_limit", 1023)
+            self.set("present_input_voltage", int(m.nominal_voltage * 10))
+        self.set("present_temperature", 31)
+        self.set("goal_position", self.goal_stale)  # a stale goal, so a start-up jump would show
+        self.sync_present()
+        self.defaults = bytes(self.table)
+
+    # --- raw table ------------------------------------------------------------------------
+    def get(self, item: str) -> int:
+        it = self.model.item(item)
+        raw = int.from_bytes(self.table[it.address: it.address + it.size], "little")
+        if item in _SIGNED and raw >= 1 << (8 * it.size - 1):
+            raw -= 1 << (8 * it.size)
+        return raw
+
+    def set(self, item: str, value: int) -> None:
+        it = self.model.item(item)
+        self.table[it.address: it.address + it.size] = (int(value) % (1 << (8 * it.size))
+                                                       ).to_bytes(it.size, "little")
+
+    def has(self, item: str) -> bool:
+        return self.model.has(item)
+
+    @property
+    def torque(self) -> bool:
+        return bool(self.table[self.model.item("torque_enable").address])
+
+    @property
+    def hardware_error(self) -> int:
+        return self.get("hardware_error_status") if self.has("hardware_error_status") else \
+            self.p1_error
+
+    def alert(self) -> int:
+        return ALERT if self.model.protocol == 2.0 and self.hardware_error else 0
+
+    # --- motion ---------------------------------------------------------------------------
+    def update(self, now: float) -> None:
+        """Advance the shaft to `now`: toward the goal at the servo's speed with a first-order lag
+        while torque is on; stays put when off."""
+        dt = now - self.last_update if self.last_update else 0.0
+        self.last_update = now
+        if self.watchdog_deadline is not None and now > self.watchdog_deadline:
+            self.set("bus_watchdog", 0xFF)  # expired: stop, goals become read-only
+            self.watchdog_deadline = None
+            self.set("goal_position", int(round(self.position)))
+        if dt <= 0:
+            return
+        if not self.torque:
+            self.velocity = 0.0
+        else:
+            goal = self.get("goal_position")
+            vmax = self.model.max_speed * self.model.ticks_per_rad  # ticks/s
+            profile = self.get("profile_velocity") if self.has("profile_velocity") else 0
+            if profile:
+                vmax = min(vmax, profile * self.model.velocity_unit_rpm * 2 * math.pi / 60
+                           * self.model.ticks_per_rad)
+            err = goal - self.position
+            step = err * (1.0 - math.exp(-dt / self.time_constant))
+            step = max(-vmax * dt, min(vmax * dt, step))
+            self.position += step
+            self.velocity = step / dt
+        self.sync_present()
+
+    def sync_present(self) -> None:
+        ticks = int(round(self.position))
+        self.set("present_position", ticks)
+        if self.model.protocol == 2.0:
+            self.set("present_velocity", int(round(self.velocity * 60 / (
+                self.model.ticks_per_rad * 2 * math.pi) / self.model.velocity_unit_rpm)))
+            self.set("moving", int(abs(self.velocity) > 1.0))
+        else:
+            self.set("present_speed", min(1023, int(abs(self.velocity) * 60 / (
+                self.model.ticks_per_rad * 2 * math.pi) / self.model.velocity_unit_rpm)))
+            self.set("moving", int(abs(self.velocity) > 1.0))
+
+    # --- access rules ---------------------------------------------------------------------
+    def read(self, address: int, length: int) -> tuple[int, bytes]:
+        if address < 0 or length < 0 or address + length > len(self.table):
+            return ACCESS, b""
+        return 0, bytes(self.table[address: address + length])
+
+    def write(self, address: int, data: bytes, now: float) -> tuple[int, list[tuple[str, int]]]:
+        """Write raw bytes with the servo's rules. Returns (error code, [(item, new value)])."""
+        m = self.model
+        end = address + len(data)
+        if address < 0 or end > len(self.table) or not data:
+            return ACCESS if data else DATA_LENGTH, []
+        touched = [(name, it) for name, it in m.items.items()
+                   if it.address < end and address < it.address + it.size]
+        if not touched:
+            return ACCESS, []
+        for _name, it in touched:
+            if not it.writable:
+                return ACCESS, []
+            if it.eeprom and self.torque:
+                return ACCESS, []  # EEPROM is writable only with torque off
+        new = bytearray(self.table)
+        new[address:end] = data
+        limit = self._check_limits(new)
+        if limit:
+            return limit, []
+        if self.has("bus_watchdog") and self.get("bus_watchdog") == 0xFF and any(
+                name.startswith("goal_") for name, _ in touched):
+            return ACCESS, []  # after a watchdog expiry the goals are read-only
+        self.table[:] = new
+        changes = []
+        for name, _it in touched:
+            value = self.get(name)
+            changes.append((name, value))
+            if name == "torque_enable" and value:
+                self.last_update = now
+            if name == "bus_watchdog":
+                self.watchdog_deadline = now + value * 0.02 if 0 < value < 0xFF else None
+            if name.startswith("goal_") and self.watchdog_deadline is not None:
+                self.watchdog_deadline = now + self.get("bus_watchdog") * 0.02
+        if self.hardware_error and self.torque:
+            self.set("torque_enable", 0)  # a shut-down servo does not take torque until reboot
+            return RESULT_FAIL if m.protocol == 2.0 else P1_OVERLOAD, changes
+        return 0, changes
+
+    def _check_limits(self, new: bytearray) -> int:
+        m = self.model
+        goal_it = m.item("goal_position")
+        goal = int.from_bytes(new[goal_it.address: goal_it.address + goal_it.size], "little")
+        if m.protocol == 2.0:
+            lo_it, hi_it = m.item("min_position_limit"), m.item("max_position_limit")
+            lo = int.from_bytes(new[lo_it.address: lo_it.address + 4], "little", signed=True)
+            hi = int.from_bytes(new[hi_it.address: hi_it.address + 4], "little", signed=True)
+            goal = int.from_bytes(new[goal_it.address: goal_it.address + 4], "little",
+                                  signed=True)
+            if goal != self.get("goal_position") and not lo <= goal <= hi:
+                return DATA_LIMIT
+        elif goal != self.get("goal_position") and not (
+                m.position_min_ticks <= goal <= m.position_max_ticks):
+            return P1_RANGE
+        return 0
+
+    # --- events ---------------------------------------------------------------------------
+    def overload(self) -> None:
+        """Overload shutdown: torque drops, the error register and alert bit are set."""
+        if self.has("hardware_error_status"):
+            self.set("hardware_error_status", self.get("hardware_error_status") | 1 << OVERLOAD_BIT)
+        else:
+            self.p1_error = P1_OVERLOAD
+        self.set("torque_enable", 0)
+
+    def reboot(self, now: float) -> None:
+        """As after power-up: RAM back to defaults (torque off, errors cleared), EEPROM kept."""
+        eeprom_end = min(it.address for it in self.model.items.values() if not it.eeprom)
+        self.table[eeprom_end:] = self.defaults[eeprom_end:]
+        self.set("goal_position", int(round(self.position)))
+        self.p1_error = 0
+        self.watchdog_deadline = None
+        self.velocity = 0.0
+        self.last_update = now
+        self.sync_present()
+
+
+_SIGNED = {"present_velocity", "present_current", "present_load", "goal_velocity",
+           "goal_current", "homing_offset", "goal_position", "present_position",
+           "max_position_limit", "min_position_limit", "present_pwm"}

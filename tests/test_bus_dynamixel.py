@@ -1,0 +1,236 @@
+"""robotd's Dynamixel backend against the mock: in-process, and over the pty of `robotd mockbus`
+in another process, exactly as on a real adapter."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from robotd.bus.base import BusError, BusGone
+from robotd.bus.dynamixel import DynamixelBus
+from robotd.bus.mock import Faults, MockBus, MockPort, Window
+from robotd.model import load_robot
+from tests.conftest import CONFIGS, ROOT, run_robotd
+
+
+@pytest.fixture(scope="module")
+def op3():
+    return load_robot(CONFIGS / "op3.yaml")
+
+
+def in_process(robot, faults=None):
+    mock = MockBus.from_table({j.id: j.servo for j in robot.joints},
+                              baudrate=robot.config.bus.baudrate, faults=faults or Faults())
+    bus = DynamixelBus(robot.joints, MockPort(mock), robot.config.bus.baudrate)
+    bus.open()
+    return mock, bus
+
+
+def test_bring_up_and_read_write(op3):
+    mock, bus = in_process(op3)
+    assert bus.ping_all() == {i: 1020 for i in range(1, 21)}
+    bus.configure(watchdog=0.5)
+    s = mock.servos[14]  # l_knee, range [0, 2.3]
+    assert s.get("return_delay_time") == 0 and s.get("operating_mode") == 3
+    assert s.get("min_position_limit") == 2048 and s.get("max_position_limit") == 3547
+    assert s.get("bus_watchdog") == 25
+    present = bus.read_present()
+    assert present.method == "fast_sync_read" and present.complete
+    knee = [j.name for j in bus.joints].index("l_knee")
+    assert present.positions[knee] == pytest.approx(s.model.ticks_to_rad(s.get(
+        "present_position")))
+    goals = np.array([(j.lower + j.upper) / 2 for j in bus.joints])
+    bus.write_goals(goals)
+    bus.torque(True)
+    time.sleep(0.4)
+    assert np.abs(bus.read_present().positions - goals).max() < 0.003
+
+
+def test_extended_read_gives_velocity_current_temperature(op3):
+    _, bus = in_process(op3)
+    state = bus.read_present(extended=True).servos[1]
+    assert state.temperature == 31.0 and state.velocity == 0.0 and state.current == 0.0
+
+
+def test_fast_sync_read_with_one_silent_servo_keeps_the_other_19(op3):
+    faults = Faults(silent={7: [Window(0.0)]})
+    _, bus = in_process(op3, faults)
+    present = bus.read_present()
+    assert present.missing == [7]
+    assert np.isnan(present.positions).sum() == 1 and len(present.servos) == 19
+    assert present.method == "sync_read"
+
+
+def test_ping_names_missing_and_wrong_servos(op3, tmp_path):
+    from robotd.bus.servo_model import servo_models
+
+    models = {j.id: j.servo for j in op3.joints}
+    models[4] = servo_models()["XL430-W250"]
+    del models[9]
+    mock = MockBus.from_table(models, baudrate=2_000_000)
+    bus = DynamixelBus(op3.joints, MockPort(mock), 2_000_000)
+    bus.open()
+    with pytest.raises(BusError) as info:
+        bus.ping_all()
+    text = "\n".join(info.value.lines)
+    assert "servo 9 (r_hip_roll) does not answer" in text
+    assert "servo 4 (l_sho_roll) is model 1060 (XL430-W250), the config says XM430-W350" in text
+
+
+def test_hardware_error_detected_and_cleared_by_reboot(op3):
+    mock, bus = in_process(op3)
+    bus.torque(True)
+    mock.faults.overload[12] = 0.0
+    present = bus.read_present()
+    assert present.alerts == [12]
+    assert bus.hardware_error(12) == ["overload"]
+    bus.reboot(12)
+    assert bus.hardware_error(12) == [] and not bus.read_present().alerts
+
+
+def test_goals_must_be_finite_and_in_range(op3):
+    _, bus = in_process(op3)
+    goals = np.array([(j.lower + j.upper) / 2 for j in bus.joints])
+    bad = goals.copy()
+    bad[3] = np.nan
+    with pytest.raises(ValueError):
+        bus.write_goals(bad)
+    bad[3] = bus.joints[3].upper + 0.1
+    with pytest.raises(ValueError):
+        bus.write_goals(bad)
+
+
+def test_protocol_1_bus_reads_servo_by_servo(tmp_path):
+    cfg = tmp_path / "ax.yaml"
+    cfg.write_text("""
+name: ax_arm
+model:
+  fixed_base: true
+  links:
+    - {name: base, mass: 0.1, inertia: [1e-4, 0, 0, 1e-4, 0, 1e-4]}
+    - name: l1
+      parent: base
+      joint: {name: j1, type: revolute, axis: [0, 0, 1], limit: [-2, 2]}
+      mass: 0.05
+      com: [0.05, 0, 0]
+      inertia: [1e-5, 0, 0, 1e-5, 0, 1e-5]
+joints:
+  j1: {id: 3, servo: AX-12A, range: [-1.5, 1.5], direction: -1}
+bus: {protocol: 1.0, baudrate: 1000000}
+""")
+    robot = load_robot(cfg)
+    mock = MockBus.from_table({3: robot.joints[0].servo}, baudrate=1_000_000)
+    bus = DynamixelBus(robot.joints, MockPort(mock), 1_000_000, protocol=1.0)
+    bus.open()
+    assert bus.ping_all() == {3: 12}
+    bus.configure()
+    bus.write_goals(np.array([0.5]))
+    assert mock.servos[3].get("goal_position") == robot.joints[0].servo.rad_to_ticks(0.5, -1)
+    present = bus.read_present()
+    assert present.method == "per_servo" and present.complete
+
+
+@pytest.fixture
+def mockbus_process(tmp_path):
+    """`robotd mockbus` in another process; yields (path, trace file, process)."""
+    trace = tmp_path / "trace.jsonl"
+    link = tmp_path / "ttyDXL"
+    proc = subprocess.Popen([sys.executable, "-m", "robotd", "mockbus", "--config",
+                             str(CONFIGS / "op3.yaml"), "--trace", str(trace), "--link", str(link),
+                             "--vanish", "4.0:1.0"],
+                            stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    path = proc.stdout.readline().strip()
+    yield path, trace, proc
+    proc.terminate()
+    proc.wait(timeout=10)
+
+
+def test_plain_sdk_script_in_another_process_pings_20_servos(mockbus_process):
+    path, trace, _ = mockbus_process
+    script = (
+        "import sys, dynamixel_sdk as s\n"
+        "p = s.PortHandler(sys.argv[1]); p.openPort(); p.setBaudRate(2000000)\n"
+        "h = s.PacketHandler(2.0)\n"
+        "print(' '.join(str(h.ping(p, i)[0]) for i in range(1, 21)))\n")
+    out = subprocess.run([sys.executable, "-c", script, path], capture_output=True, text=True,
+                         timeout=60)
+    assert out.stdout.split() == ["1020"] * 20, out.stderr
+    events = [json.loads(x) for x in trace.read_text().splitlines()]
+    assert [e["id"] for e in events if e.get("inst") == "ping"] == list(range(1, 21))
+
+
+def test_over_the_pty_and_exclusive_open(op3, mockbus_process):
+    path, trace, _ = mockbus_process
+    bus = DynamixelBus(op3.joints, path, 2_000_000)
+    bus.open()
+    try:
+        assert len(bus.ping_all()) == 20
+        bus.configure()
+        present = bus.read_present()
+        assert present.complete and present.method == "fast_sync_read"
+        goals = np.clip(present.positions, [j.lower for j in bus.joints],
+                        [j.upper for j in bus.joints])
+        bus.write_goals(goals)
+        other = subprocess.run(
+            [sys.executable, "-c", "import sys\nfrom robotd.bus.dynamixel import "
+             "ExclusivePortHandler\nExclusivePortHandler(sys.argv[1], 1).openPort()", path],
+            capture_output=True, text=True, timeout=30, cwd=ROOT)
+        assert other.returncode != 0
+        assert f"port {path} is in use by pid {os.getpid()}" in other.stderr
+    finally:
+        bus.close()
+    writes = [json.loads(x) for x in trace.read_text().splitlines()]
+    sync = [e for e in writes if e.get("inst") == "sync_write"]
+    assert sync and sorted(map(int, sync[-1]["values"])) == list(range(1, 21))
+
+
+def test_bus_vanishing_is_reported_and_it_comes_back(op3, mockbus_process):
+    path, _, proc = mockbus_process
+    bus = DynamixelBus(op3.joints, path, 2_000_000)
+    bus.open()
+    t0 = time.monotonic()
+    gone = None
+    while time.monotonic() - t0 < 8 and gone is None:
+        try:
+            bus.read_present()
+            time.sleep(0.05)
+        except (BusGone, BusError) as exc:
+            gone = exc
+    assert gone is not None, "the read should fail while the bus is gone"
+    bus.close()
+    for _ in range(100):
+        time.sleep(0.1)
+        try:
+            bus.open()
+            if bus.read_present().complete:
+                break
+        except BusError:
+            bus.close()
+    assert bus.read_present().complete
+    bus.close()
+
+
+def test_scan_finds_the_robot_and_compares_with_a_config(mockbus_process, tmp_path):
+    path, _, _ = mockbus_process
+    out = run_robotd("scan", "--port", path, "--protocol", "2", "--baud", "57600",
+                     "--baud", "2000000", "--config", CONFIGS / "op3.yaml")
+    assert out.returncode == 0, out.stderr
+    assert "20 servo(s)" in out.stdout and "matches" in out.stdout
+    out = run_robotd("scan", "--port", path, "--protocol", "2", "--baud", "2000000",
+                     "--config", CONFIGS / "human34.yaml")
+    assert out.returncode == 1
+    assert "missing: id 21" in out.stdout and "wrong model" not in out.stdout
+
+
+def test_missing_port_is_one_clear_line(op3):
+    bus = DynamixelBus(op3.joints, "/dev/ttyUSB_nope", 2_000_000)
+    with pytest.raises(BusError) as info:
+        bus.open()
+    assert info.value.lines == ["cannot open /dev/ttyUSB_nope: no such device "
+                                "(is the USB adapter plugged in?)"]

@@ -1,0 +1,227 @@
+"""The mock bus, spoken to only through the real dynamixel_sdk (in-process port)."""
+
+from __future__ import annotations
+
+import time
+
+import dynamixel_sdk as sdk
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from robotd.bus.mock import Faults, MockBus, MockPort, codec
+from robotd.bus.servo_model import servo_models
+
+XM = servo_models()["XM430-W350"]
+OK = sdk.COMM_SUCCESS
+GOAL, PRESENT, TORQUE, MODE = 116, 132, 64, 11
+
+
+@pytest.fixture
+def chain():
+    """20 XM430-W350, ids 1–20, 1 Mbit/s, as the SDK sees them."""
+    bus = MockBus.from_table({i: XM for i in range(1, 21)}, baudrate=1_000_000)
+    port = MockPort(bus)
+    port.setBaudRate(1_000_000)
+    return bus, port, sdk.PacketHandler(2.0)
+
+
+def test_crc_test_vector():
+    ping = bytes.fromhex("FFFFFD000103000119 4E".replace(" ", ""))
+    assert codec.crc16(ping[:-2]) == 0x4E19
+    assert codec.crc16(ping[:-2]) == sdk.PacketHandler(2.0).updateCRC(0, list(ping), 8)
+
+
+@given(st.binary(max_size=64))
+def test_crc_agrees_with_the_sdk(data):
+    assert codec.crc16(data) == sdk.PacketHandler(2.0).updateCRC(0, list(data), len(data))
+
+
+@given(st.binary(max_size=40))
+def test_stuffing_round_trip(body):
+    stuffed = codec.stuff(body)
+    assert b"\xff\xff\xfd\xfd" in stuffed or b"\xff\xff\xfd" not in body
+    assert codec.unstuff(stuffed) == body
+
+
+def test_ping_every_servo_and_a_missing_one(chain):
+    bus, port, ph = chain
+    assert [ph.ping(port, i)[:2] for i in (1, 20)] == [(1020, OK), (1020, OK)]
+    assert ph.ping(port, 21)[1] == sdk.COMM_RX_TIMEOUT
+    found, result = ph.broadcastPing(port)
+    assert result == OK and sorted(found) == list(range(1, 21))
+    assert found[5] == [1020, 46]
+
+
+def test_initial_state_shows_a_start_up_jump(chain):
+    """Not at the centre, and a stale goal in the register."""
+    _, port, ph = chain
+    present = [ph.read4ByteTxRx(port, i, PRESENT)[0] for i in range(1, 21)]
+    goal = [ph.read4ByteTxRx(port, i, GOAL)[0] for i in range(1, 21)]
+    assert sum(p != 2048 for p in present) >= 18
+    assert all(abs(g - p) > 20 for g, p in zip(goal, present, strict=True))
+
+
+def test_read_write_and_access_rules(chain):
+    _, port, ph = chain
+    assert ph.write1ByteTxRx(port, 3, MODE, 3) == (OK, 0)  # EEPROM with torque off
+    assert ph.write1ByteTxRx(port, 3, TORQUE, 1) == (OK, 0)
+    assert ph.write1ByteTxRx(port, 3, MODE, 1) == (OK, 7)  # EEPROM with torque on: access
+    assert ph.read1ByteTxRx(port, 3, MODE)[0] == 3  # unchanged
+    assert ph.write4ByteTxRx(port, 3, GOAL, 5000) == (OK, 6)  # beyond Max Position Limit
+    assert ph.write2ByteTxRx(port, 3, 0, 7) == (OK, 7)  # Model Number is read-only
+    assert ph.write4ByteTxRx(port, 3, GOAL, 2500) == (OK, 0)
+    assert ph.read4ByteTxRx(port, 3, GOAL) == (2500, OK, 0)
+
+
+def test_motion_follows_the_goal_only_with_torque(chain):
+    _, port, ph = chain
+    start = ph.read4ByteTxRx(port, 4, PRESENT)[0]
+    ph.write4ByteTxRx(port, 4, GOAL, start + 400)
+    time.sleep(0.15)
+    assert ph.read4ByteTxRx(port, 4, PRESENT)[0] == start  # torque off: stays put
+    ph.write1ByteTxRx(port, 4, TORQUE, 1)
+    time.sleep(0.03)
+    mid = ph.read4ByteTxRx(port, 4, PRESENT)[0]
+    time.sleep(0.3)
+    end = ph.read4ByteTxRx(port, 4, PRESENT)[0]
+    assert start < mid < start + 400 and abs(end - (start + 400)) <= 2
+    speed = XM.max_speed * XM.ticks_per_rad  # ticks/s
+    assert mid - start <= speed * 0.05 + 5  # never faster than the servo's speed
+
+
+def test_crc_error_changes_nothing(chain):
+    bus, port, ph = chain
+    body = bytes([0x01, 0x06, 0x00, 0x03, 0x74, 0x00, 0x00, 0x08, 0x00, 0x00])  # write goal 2048
+    pkt = bytearray(codec.HEADER2 + body)
+    crc = codec.crc16(pkt) ^ 0x0101  # wrong on purpose
+    pkt += bytes([crc & 0xFF, crc >> 8])
+    before = ph.read4ByteTxRx(port, 1, GOAL)[0]
+    replies = bus.feed(bytes(pkt))
+    assert len(replies) == 1 and replies[0].data[8] == 3  # status with the CRC error code
+    assert ph.read4ByteTxRx(port, 1, GOAL)[0] == before
+
+
+def test_stuffing_both_ways(chain):
+    """A value whose bytes are FF FF FD: the SDK stuffs it, the mock unstuffs; and back."""
+    bus, port, ph = chain
+    value = 0x00FDFFFF  # little-endian bytes FF FF FD 00
+    assert ph.write4ByteTxRx(port, 2, 112, value) == (OK, 0)  # Profile Velocity
+    assert bus.servos[2].get("profile_velocity") == value
+    assert ph.read4ByteTxRx(port, 2, 112) == (value, OK, 0)
+
+
+def test_reg_write_and_action(chain):
+    _, port, ph = chain
+    ph.regWriteTxRx(port, 5, 112, 4, [10, 0, 0, 0])
+    assert ph.read4ByteTxRx(port, 5, 112)[0] == 0
+    ph.action(port, sdk.BROADCAST_ID)
+    assert ph.read4ByteTxRx(port, 5, 112)[0] == 10
+
+
+def test_sync_write_to_20_servos(chain):
+    bus, port, ph = chain
+    group = sdk.GroupSyncWrite(port, ph, GOAL, 4)
+    for i in range(1, 21):
+        group.addParam(i, list((2000 + i).to_bytes(4, "little")))
+    assert group.txPacket() == OK
+    assert [bus.servos[i].get("goal_position") for i in range(1, 21)] == \
+        [2000 + i for i in range(1, 21)]
+
+
+def test_default_return_delay_makes_a_20_servo_sync_read_time_out(chain):
+    """What users trip over: 500 µs per reply × 20 servos outlasts the read's timeout."""
+    _, port, ph = chain
+    group = sdk.GroupSyncRead(port, ph, PRESENT, 4)
+    for i in range(1, 21):
+        group.addParam(i)
+    assert group.txRxPacket() != OK
+
+
+def test_bulk_write_and_reads(chain):
+    bus, port, ph = chain
+    bw = sdk.GroupBulkWrite(port, ph)
+    bw.addParam(1, 112, 4, [7, 0, 0, 0])
+    bw.addParam(2, 108, 4, [9, 0, 0, 0])
+    assert bw.txPacket() == OK
+    br = sdk.GroupBulkRead(port, ph)
+    br.addParam(1, 112, 4)
+    br.addParam(2, 108, 4)
+    assert br.txRxPacket() == OK
+    assert (br.getData(1, 112, 4), br.getData(2, 108, 4)) == (7, 9)
+    assert br.fastBulkRead() == OK
+    assert (br.getData(1, 112, 4), br.getData(2, 108, 4)) == (7, 9)
+
+
+def test_sync_and_fast_sync_read_20_servos(chain):
+    bus, port, ph = chain
+    ph.write1ByteTxOnly(port, sdk.BROADCAST_ID, 9, 0)  # Return Delay Time 0, as robotd sets it
+    group = sdk.GroupSyncRead(port, ph, PRESENT, 4)
+    for i in range(1, 21):
+        group.addParam(i)
+    expected = [bus.servos[i].get("present_position") for i in range(1, 21)]
+    assert group.txRxPacket() == OK
+    assert [group.getData(i, PRESENT, 4) for i in range(1, 21)] == expected
+    assert group.fastSyncRead() == OK
+    assert [group.getData(i, PRESENT, 4) for i in range(1, 21)] == expected
+
+
+def test_reboot_clears_an_overload(chain):
+    bus, port, ph = chain
+    ph.write1ByteTxRx(port, 6, TORQUE, 1)
+    bus.faults.overload[6] = 0.0
+    value, result, error = ph.read1ByteTxRx(port, 6, 70)
+    assert result == OK and error & 0x80 and value == 1 << 5  # alert bit; overload bit
+    assert ph.read1ByteTxRx(port, 6, TORQUE)[0] == 0  # torque dropped
+    assert ph.write1ByteTxRx(port, 6, TORQUE, 1)[1] & 0x7F  # and will not come back …
+    assert ph.reboot(port, 6)[0] == OK
+    value, result, error = ph.read1ByteTxRx(port, 6, 70)
+    assert (value, error) == (0, 0)  # … until a reboot
+    assert ph.write1ByteTxRx(port, 6, TORQUE, 1) == (OK, 0)
+
+
+def test_return_delay_time_shows_in_the_timing(chain):
+    _, port, ph = chain
+
+    def round_trip() -> float:
+        t0 = time.perf_counter()
+        for _ in range(20):
+            ph.read4ByteTxRx(port, 8, PRESENT)
+        return (time.perf_counter() - t0) / 20
+
+    slow = round_trip()  # factory default 250 × 2 µs
+    ph.write1ByteTxRx(port, 8, 9, 0)
+    fast = round_trip()
+    assert slow - fast > 0.0004
+
+
+def test_wrong_baud_rate_gets_no_answer(chain):
+    _, port, ph = chain
+    port.setBaudRate(57_600)
+    assert ph.ping(port, 1)[1] == sdk.COMM_RX_TIMEOUT
+
+
+def test_corrupted_bytes_are_detected():
+    bus = MockBus.from_table({1: XM}, faults=Faults(corrupt_fraction=0.3), seed=3)
+    port = MockPort(bus)
+    port.setBaudRate(1_000_000)
+    ph = sdk.PacketHandler(2.0)
+    results = {ph.ping(port, 1)[1] for _ in range(20)}
+    assert results - {OK}  # corrupt or lost replies are reported, never taken as valid
+
+
+def test_protocol_1_servos():
+    ax = servo_models()["AX-12A"]
+    bus = MockBus.from_table({1: ax, 2: ax}, baudrate=1_000_000)
+    port = MockPort(bus)
+    port.setBaudRate(1_000_000)
+    ph = sdk.PacketHandler(1.0)
+    assert ph.ping(port, 1)[:2] == (12, OK)
+    assert ph.write2ByteTxRx(port, 2, 30, 600) == (OK, 0)
+    assert ph.read2ByteTxRx(port, 2, 30)[:2] == (600, OK)
+    group = sdk.GroupSyncWrite(port, ph, 30, 2)
+    group.addParam(1, [0x20, 0x02])
+    group.addParam(2, [0x40, 0x02])
+    assert group.txPacket() == OK
+    assert [bus.servos[i].get("goal_position") for i in (1, 2)] == [0x220, 0x240]
+    assert ph.write2ByteTxRx(port, 1, 30, 1500)[1] & 0x02  # out of 0–1023: angle limit error
