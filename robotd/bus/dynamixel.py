@@ -16,6 +16,7 @@ import contextlib
 import logging
 import math
 import os
+import termios
 import time
 from pathlib import Path
 
@@ -162,7 +163,7 @@ class DynamixelBus(Bus):
     def _io(self, fn, *args):
         try:
             return fn(*args)
-        except (OSError, serial.SerialException) as exc:
+        except (OSError, serial.SerialException, termios.error) as exc:
             raise BusGone(f"{self.port.getPortName() if self.port else 'port'} is gone: "
                           f"{exc}") from None
 
