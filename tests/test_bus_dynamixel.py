@@ -194,6 +194,7 @@ def test_bus_vanishing_is_reported_and_it_comes_back(op3, mockbus_process):
     path, _, proc = mockbus_process
     bus = DynamixelBus(op3.joints, path, 2_000_000)
     bus.open()
+    bus.configure()  # Return Delay Time 0, as at every start-up
     t0 = time.monotonic()
     gone = None
     while time.monotonic() - t0 < 8 and gone is None:
@@ -204,12 +205,12 @@ def test_bus_vanishing_is_reported_and_it_comes_back(op3, mockbus_process):
             gone = exc
     assert gone is not None, "the read should fail while the bus is gone"
     bus.close()
-    for _ in range(100):
+    for _ in range(100):  # reopen every 0.1 s, as the daemon does every second
         time.sleep(0.1)
         try:
             bus.open()
-            if bus.read_present().complete:
-                break
+            bus.ping_all()
+            break
         except BusError:
             bus.close()
     assert bus.read_present().complete

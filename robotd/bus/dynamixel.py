@@ -31,6 +31,7 @@ from robotd.model.robot import Joint
 log = logging.getLogger("robotd.bus")
 
 _OK = sdk.COMM_SUCCESS
+_RETRIES = 3  # configuration reads/writes and pings whose reply was lost are sent again
 
 
 def usb_latency_timer(port: str) -> int | None:
@@ -172,14 +173,20 @@ class DynamixelBus(Bus):
         it = j.servo.item(item)
         fn = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx, 4: self.ph.write4ByteTxRx}
         value %= 1 << (8 * it.size)
-        result, error = self._io(fn[it.size], self.port, dxl_id, it.address, value)
+        for _ in range(_RETRIES):
+            result, error = self._io(fn[it.size], self.port, dxl_id, it.address, value)
+            if result == _OK:
+                break
         self._check(result, error, f"servo {dxl_id} ({j.name}): write {item}={value}")
 
     def _read(self, dxl_id: int, item: str) -> int:
         j = self.by_id[dxl_id]
         it = j.servo.item(item)
         fn = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx, 4: self.ph.read4ByteTxRx}
-        value, result, error = self._io(fn[it.size], self.port, dxl_id, it.address)
+        for _ in range(_RETRIES):
+            value, result, error = self._io(fn[it.size], self.port, dxl_id, it.address)
+            if result == _OK:
+                break
         self._check(result, error, f"servo {dxl_id} ({j.name}): read {item}")
         return value
 
@@ -187,7 +194,7 @@ class DynamixelBus(Bus):
     def ping_all(self) -> dict[int, int]:
         found, problems = {}, []
         for j in self.joints:
-            for _ in range(3):  # a reply lost to noise is not a missing servo
+            for _ in range(_RETRIES):  # a reply lost to noise is not a missing servo
                 number, result, _ = self._io(self.ph.ping, self.port, j.id)
                 if result == _OK:
                     break
