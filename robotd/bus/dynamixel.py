@@ -182,13 +182,15 @@ class DynamixelBus(Bus):
     def _read(self, dxl_id: int, item: str) -> int:
         j = self.by_id[dxl_id]
         it = j.servo.item(item)
-        fn = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx, 4: self.ph.read4ByteTxRx}
         for _ in range(_RETRIES):
-            value, result, error = self._io(fn[it.size], self.port, dxl_id, it.address)
-            if result == _OK:
+            data, result, error = self._io(self.ph.readTxRx, self.port, dxl_id, it.address,
+                                           it.size)
+            if result == _OK and len(data) == it.size:
                 break
+            if result == _OK:  # a late status of an earlier request: not this answer
+                result = sdk.COMM_RX_CORRUPT
         self._check(result, error, f"servo {dxl_id} ({j.name}): read {item}")
-        return value
+        return int.from_bytes(bytes(data), "little")
 
     # --- bring-up -----------------------------------------------------------------------------
     def ping_all(self) -> dict[int, int]:
@@ -315,7 +317,7 @@ class DynamixelBus(Bus):
             if result != _OK:
                 break
             dxl_id = packet[4]
-            if dxl_id in ids:
+            if dxl_id in ids and len(packet) >= 11 + length:
                 out[dxl_id] = (packet[8], bytes(packet[9: 9 + length]))
             self.port.is_using = True
         self.port.is_using = False
@@ -332,7 +334,7 @@ class DynamixelBus(Bus):
                 it = m.item("present_position")
                 addr, length = it.address, it.size
             data, result, error = self._io(self.ph.readTxRx, self.port, dxl_id, addr, length)
-            if result == _OK:
+            if result == _OK and len(data) == length:
                 out[dxl_id] = (error, bytes(data))
         return out
 
