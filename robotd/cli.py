@@ -183,6 +183,39 @@ def cmd_scan(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    import signal
+
+    from robotd.bus.dynamixel import DynamixelBus
+    from robotd.daemon import Daemon
+    from robotd.daemon.logs import setup
+    from robotd.daemon.server import ControlServer
+
+    setup()
+    robot = load_robot(args.config)
+    choreo = _choreography(robot, args.choreography)
+    b = robot.config.bus
+    if args.rate is not None and not 1 <= args.rate <= 2000:
+        raise UserError(f"--rate: out of range (got {args.rate:g}, expected 1 to 2000 Hz)")
+    bus = DynamixelBus(robot.joints, args.port or b.port, b.baudrate, b.protocol,
+                       b.return_delay, b.latency_timer)
+    daemon = Daemon(robot, bus, choreo, args.rate, args.duration)
+    server = ControlServer(daemon, args.socket or robot.config.control.socket)
+    server.start()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: daemon.request_stop())
+    import logging
+
+    log = logging.getLogger("robotd")
+    log.info("robotd %s: %s, %d servos on %s at %d bit/s, socket %s", __import__(
+        "robotd").__version__, robot.name, len(bus.joints), args.port or b.port, b.baudrate,
+        server.path)
+    try:
+        return daemon.run()
+    finally:
+        server.stop()
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="robotd", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -190,6 +223,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", help="robot YAML file")
     p.add_argument("--json", action="store_true", help="one JSON object instead of text")
     p.set_defaults(func=cmd_check)
+    p = sub.add_parser("run", help="run the daemon: stream the choreography to the servos")
+    p.add_argument("--config", required=True, help="robot YAML file")
+    p.add_argument("--port", help="serial device (default: the config's bus.port)")
+    p.add_argument("--socket", help="control socket (default: the config's control.socket)")
+    p.add_argument("--choreography", help="choreography YAML (default: the config's)")
+    p.add_argument("--duration", type=float, help="stop after this many seconds of motion")
+    p.add_argument("--rate", type=float, help="loop rate in Hz (default: control.rate_hz)")
+    p.set_defaults(func=cmd_run)
     p = sub.add_parser("generate", help="run a choreography offline into an NPZ file")
     p.add_argument("config", help="robot YAML file")
     p.add_argument("choreography", nargs="?", help="choreography YAML (default: the config's)")

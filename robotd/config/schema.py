@@ -148,6 +148,9 @@ class FaultSpec:
     reply_window: float = spec(0.1, unit="s", gt=0,
                                doc="missing servo replies for this long → faulted")
     action: Literal["hold", "torque_off"] = spec("hold", doc="what a fault does to the servos")
+    bus_watchdog: float | None = spec(None, unit="s", gt=0, le=2.54,
+                                      doc="servo-side Bus Watchdog: servos stop by themselves "
+                                          "when no goal arrives for this long (off when null)")
 
 
 @dataclass
@@ -169,6 +172,7 @@ class ControlSpec:
     start: StartSpec = spec(doc="start-up behaviour", factory=StartSpec)
     stop: StopSpec = spec(doc="stop behaviour", factory=StopSpec)
     fault: FaultSpec = spec(doc="fault handling", factory=FaultSpec)
+    socket: str = spec("/run/robotd/robotd.sock", doc="control socket path (robotctl)")
 
 
 @dataclass

@@ -343,10 +343,13 @@ class MockBus:
         full = 1 + sum(length + 4 for _, _, length in reqs)  # what the whole chain sends
         out = bytearray(codec.HEADER2 + bytes([codec.BROADCAST, full & 0xFF, full >> 8,
                                                codec.STATUS]))
+        crc = codec.crc16(out)
         for piece in pieces:
             out += piece
-            crc = codec.crc16(out)
-            out += bytes([crc & 0xFF, crc >> 8])
+            crc = codec.crc16(piece, crc)  # over the packet so far, incrementally
+            tail = bytes([crc & 0xFF, crc >> 8])
+            out += tail
+            crc = codec.crc16(tail, crc)
         return [Reply(self._corrupt(bytes(out)), self._reply_delay(first))]
 
     # --- Protocol 1.0 -----------------------------------------------------------------------

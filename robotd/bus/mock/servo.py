@@ -37,6 +37,10 @@ class VirtualServo:
 
     def __post_init__(self) -> None:
         m = self.model
+        self._vmax = m.max_speed * m.ticks_per_rad  # ticks/s
+        self._has_profile = m.has("profile_velocity")
+        self._vel_scale = 60 / (m.ticks_per_rad * 2 * math.pi) / m.velocity_unit_rpm
+        self._items = dict(m.items)
         size = max(i.address + i.size for i in m.items.values()) + 1
         self.table = bytearray(size)
         self.set("model_number", m.model_number)
@@ -67,14 +71,14 @@ class VirtualServo:
 
     # --- raw table ------------------------------------------------------------------------
     def get(self, item: str) -> int:
-        it = self.model.item(item)
+        it = self._items[item]
         raw = int.from_bytes(self.table[it.address: it.address + it.size], "little")
         if item in _SIGNED and raw >= 1 << (8 * it.size - 1):
             raw -= 1 << (8 * it.size)
         return raw
 
     def set(self, item: str, value: int) -> None:
-        it = self.model.item(item)
+        it = self._items[item]
         self.table[it.address: it.address + it.size] = (int(value) % (1 << (8 * it.size))
                                                        ).to_bytes(it.size, "little")
 
@@ -106,11 +110,14 @@ class VirtualServo:
         if dt <= 0:
             return
         if not self.torque:
-            self.velocity = 0.0
+            if self.velocity:
+                self.velocity = 0.0
+                self.sync_present()
+            return
         else:
             goal = self.get("goal_position")
-            vmax = self.model.max_speed * self.model.ticks_per_rad  # ticks/s
-            profile = self.get("profile_velocity") if self.has("profile_velocity") else 0
+            vmax = self._vmax
+            profile = self.get("profile_velocity") if self._has_profile else 0
             if profile:
                 vmax = min(vmax, profile * self.model.velocity_unit_rpm * 2 * math.pi / 60
                            * self.model.ticks_per_rad)
@@ -125,8 +132,7 @@ class VirtualServo:
         ticks = int(round(self.position))
         self.set("present_position", ticks)
         if self.model.protocol == 2.0:
-            self.set("present_velocity", int(round(self.velocity * 60 / (
-                self.model.ticks_per_rad * 2 * math.pi) / self.model.velocity_unit_rpm)))
+            self.set("present_velocity", int(round(self.velocity * self._vel_scale)))
             self.set("moving", int(abs(self.velocity) > 1.0))
         else:
             self.set("present_speed", min(1023, int(abs(self.velocity) * 60 / (
@@ -145,8 +151,7 @@ class VirtualServo:
         end = address + len(data)
         if address < 0 or end > len(self.table) or not data:
             return ACCESS if data else DATA_LENGTH, []
-        touched = [(name, it) for name, it in m.items.items()
-                   if it.address < end and address < it.address + it.size]
+        touched = _touched(m, address, end)
         if not touched:
             return ACCESS, []
         for _name, it in touched:
@@ -214,6 +219,19 @@ class VirtualServo:
         self.velocity = 0.0
         self.last_update = now
         self.sync_present()
+
+
+_TOUCHED: dict[tuple[int, int, int], tuple] = {}
+
+
+def _touched(model: ServoModel, address: int, end: int) -> tuple:
+    """Control-table items a write of [address, end) touches (cached per model and span)."""
+    key = (id(model), address, end)
+    hit = _TOUCHED.get(key)
+    if hit is None:
+        hit = _TOUCHED[key] = tuple((name, it) for name, it in model.items.items()
+                                    if it.address < end and address < it.address + it.size)
+    return hit
 
 
 _SIGNED = {"present_velocity", "present_current", "present_load", "goal_velocity",

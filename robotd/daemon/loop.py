@@ -1,0 +1,572 @@
+"""The loop room: the fixed-rate clock, start-up and stop, faults, and streaming goals.
+
+Each tick (absolute deadlines on the monotonic clock; sleep, then spin the last half
+millisecond; missed ticks are skipped and counted, never bursted):
+collect the present positions requested last tick → apply socket commands → solve + integrate
++ clamp (running) or step a ramp → one sync write of all goals → send the next read request.
+
+States: starting → ramping → running ⇄ paused / holding → faulted → stopping → stopped.
+"""
+
+from __future__ import annotations
+
+import gc
+import logging
+import math
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from robotd.bus.base import Bus, BusError, BusGone, Present
+from robotd.choreography import Choreography, load_choreography
+from robotd.daemon.notify import Notifier
+from robotd.daemon.stats import LoopStats
+from robotd.errors import UserError
+from robotd.generate import Recorder
+from robotd.model.robot import Robot
+from robotd.motion import Motion
+from robotd.solver import SolverParams, Trajectory
+
+log = logging.getLogger("robotd.daemon")
+
+SPIN = 0.0005  # s before a deadline spent spinning instead of sleeping
+REOPEN_EVERY = 1.0  # s between attempts to reopen a vanished bus
+
+
+@dataclass
+class Command:
+    """A socket request handed to the loop; the loop fills `reply` and sets `done`."""
+
+    name: str
+    args: dict
+    done: threading.Event = field(default_factory=threading.Event)
+    reply: dict | None = None
+
+
+@dataclass
+class Ramp:
+    target: np.ndarray  # rad per joint
+    then: Callable[[], None]
+    deadline: float  # monotonic; a ramp that takes longer faults
+    what: str
+
+
+class Daemon:
+    def __init__(self, robot: Robot, bus: Bus, choreography: Choreography,
+                 rate_hz: float | None = None, duration: float | None = None,
+                 notifier: Notifier | None = None):
+        self.robot = robot
+        self.cfg = robot.config.control
+        self.bus = bus
+        self.params = SolverParams.from_robot(robot, rate_hz)
+        self.period = self.params.dt
+        self.duration = duration
+        self.notifier = notifier or Notifier()
+        self.joints = [j for j in robot.joints if j.servo is not None]
+        self.idx_q = np.array([j.idx_q for j in self.joints], dtype=int)
+        self.lower = np.array([j.lower for j in self.joints])
+        self.upper = np.array([j.upper for j in self.joints])
+        self.choreography = choreography
+        self.motion: Motion | None = None
+        self.state = "starting"
+        self.reason = ""
+        self.goals = np.clip(robot.q0[self.idx_q], self.lower, self.upper)
+        self.goals_valid = False  # no goal written yet
+        self.present: Present | None = None
+        self.last_seen = {j.id: 0.0 for j in self.joints}
+        self.read_pending = False
+        self.bus_open = False
+        self.torque_on = False
+        self.ramp: Ramp | None = None
+        self.commands: queue.Queue[Command] = queue.Queue()
+        self.stats = LoopStats(self.period)
+        self.recorder: Recorder | None = None
+        self.record_path: str | None = None
+        self.solution = None
+        self._rec_q = robot.q0.copy()
+        self._rec_v = np.zeros(robot.model.nv)
+        self.corrected = 0
+        self.invalid = 0
+        self._stop_requested = threading.Event()
+        self._exit = False
+        self._next_reopen = 0.0
+        self._ready_sent = False
+        self._last_watchdog = 0.0
+        self._last_status = 0.0
+        self._running_since: float | None = None
+        self._tick_index = 0
+        self._status: dict = {"state": self.state}
+        self._status_lock = threading.Lock()
+        self.exit_code = 0
+
+    # --- outside the loop -------------------------------------------------------------------
+    def request_stop(self) -> None:
+        self._stop_requested.set()
+
+    def submit(self, name: str, args: dict, timeout: float = 5.0) -> dict:
+        """From the socket thread: run a command at the next tick boundary."""
+        cmd = Command(name, args)
+        self.commands.put(cmd)
+        if not cmd.done.wait(timeout):
+            return {"ok": False, "error": "the loop did not answer in time"}
+        return cmd.reply or {"ok": True}
+
+    def status(self) -> dict:
+        with self._status_lock:
+            return dict(self._status)
+
+    # --- start-up ---------------------------------------------------------------------------
+    def _bring_up(self, then_target: np.ndarray, then: Callable[[], None], what: str) -> None:
+        """Open (exclusive), ping and check models, configure, read present, write goal =
+        present, torque on, then ramp at bounded joint speed to `then_target`."""
+        self.state = "starting"
+        if not self.bus_open:
+            self.bus.open()
+            self.bus_open = True
+        self.bus.ping_all()
+        self.bus.configure(self.cfg.fault.bus_watchdog)
+        present = None
+        for _ in range(5):
+            present = self.bus.read_present()
+            if present.complete:
+                break
+        if present is None or not present.complete:
+            raise BusError(f"no present position from servo(s) "
+                           f"{', '.join(map(str, present.missing if present else []))}")
+        self._take_present(present)
+        start = np.clip(present.positions, self.lower, self.upper)
+        outside = np.flatnonzero(np.abs(start - present.positions) > 1e-3)
+        for k in outside:
+            log.warning("%s starts at %.3f rad, outside its range [%g, %g]: its first goal is "
+                        "the nearest bound", self.joints[k].name, present.positions[k],
+                        self.lower[k], self.upper[k])
+        self._write(start)  # goal = present before torque-on: no jump toward a stale goal
+        self.bus.torque(True)
+        self.torque_on = True
+        self.state = "ramping"
+        distance = float(np.max(np.abs(then_target - start), initial=0.0))
+        log.info("%s: ramp of %.3f rad at %.2f rad/s", what, distance,
+                 self.cfg.start.ramp_velocity)
+        self.ramp = Ramp(np.clip(then_target, self.lower, self.upper), then,
+                         time.monotonic() + self.cfg.start.ramp_timeout, what)
+
+    def _start_motion(self) -> None:
+        self.motion = Motion(self.robot, self.choreography, self.params)
+        self.state = "running"
+        self._running_since = time.monotonic()
+        gc.collect()
+        gc.freeze()  # start-up objects never scanned again
+        if not self._ready_sent:
+            self.notifier.ready(self._status_line())
+            self._ready_sent = True
+            log.info("running %s at %g Hz", self.choreography.name, 1 / self.period)
+
+    def _resume_motion(self) -> None:
+        assert self.motion is not None
+        self.motion.v[:] = 0.0  # continue the choreography from rest at the held pose
+        self.state = "running"
+        log.info("resumed")
+
+    # --- the loop ---------------------------------------------------------------------------
+    def run(self) -> int:
+        try:
+            self._bring_up(self.goals.copy(), self._start_motion, "start-up")
+        except BusError as exc:
+            for line in exc.lines:
+                log.error("%s", line)
+            self._shutdown_bus()
+            return 2
+        gc.disable()
+        next_deadline = time.monotonic()
+        try:
+            while not self._exit:
+                now = time.monotonic()
+                if now < next_deadline - SPIN:
+                    time.sleep(next_deadline - SPIN - now)
+                while time.monotonic() < next_deadline:
+                    pass
+                start = time.monotonic()
+                self.stats.jitter.add(start - next_deadline)
+                self.stats.starts.add(start)
+                self.stats.ticks += 1
+                self._tick(start)
+                self.stats.work.add(time.monotonic() - start)
+                next_deadline += self.period
+                late = time.monotonic() - next_deadline
+                if late > 0:  # a whole tick missed: skip ahead, never burst to catch up
+                    skipped = int(late // self.period) + 1
+                    self.stats.overruns += skipped
+                    next_deadline += skipped * self.period
+                if self._tick_index % 200 == 0:
+                    gc.collect(0)
+        finally:
+            gc.enable()
+            self._shutdown_bus()
+        return self.exit_code
+
+    def _tick(self, now: float) -> None:
+        self._tick_index += 1
+        if self.read_pending and self.bus_open:
+            self.read_pending = False
+            try:
+                self._take_present(self.bus.collect_present())
+            except BusError as exc:
+                self._bus_error(exc)
+        self._commands()
+        if self._stop_requested.is_set() and self.state not in ("stopping", "stopped"):
+            self._begin_stop()
+        try:
+            self._step(now)
+            if self.bus_open and self.state not in ("faulted", "stopped") and (
+                    self._tick_index % self.cfg.read_every == 0):
+                self.bus.request_present()
+                self.read_pending = True
+        except BusError as exc:
+            self._bus_error(exc)
+        self._publish(now)
+
+    def _step(self, now: float) -> None:
+        state = self.state
+        if state == "ramping" or (state == "stopping" and self.ramp is not None):
+            self._ramp_step(now)
+        elif state == "running":
+            self._run_step()
+        elif state in ("paused", "holding"):
+            self._write(self.goals)
+        elif state == "faulted":
+            self._faulted_step(now)
+        elif state == "stopping":
+            self._finish_stop()
+        self._check_servos(now)
+
+    def _ramp_step(self, now: float) -> None:
+        ramp = self.ramp
+        assert ramp is not None
+        step = self.cfg.start.ramp_velocity * self.period
+        goals = self.goals + np.clip(ramp.target - self.goals, -step, step)
+        self._write(goals)
+        if np.allclose(goals, ramp.target, atol=1e-9):
+            self.ramp = None
+            ramp.then()
+        elif now > ramp.deadline:
+            self.ramp = None
+            self._fault(f"{ramp.what} ramp did not finish within "
+                        f"{self.cfg.start.ramp_timeout:g} s")
+
+    def _run_step(self) -> None:
+        motion = self.motion
+        assert motion is not None
+        t0 = time.perf_counter()
+        tick = motion.step()
+        self.stats.solver.add(time.perf_counter() - t0)
+        sol = tick.solution
+        self.solution = sol
+        self.corrected += sol.corrected
+        self.invalid += not sol.valid
+        goals = tick.q[self.idx_q]
+        if not (np.all(np.isfinite(sol.a)) and np.all(np.isfinite(goals))):
+            self._fault("the solver returned a non-finite result; the last valid goals are held")
+            return
+        self._write(goals)
+        if self.recorder is not None:
+            self.recorder.add(tick.t, self._rec_q, self._rec_v, tick)
+        self._rec_q, self._rec_v = motion.q.copy(), motion.v.copy()
+        if self.duration is not None and motion.t >= self.duration:
+            log.info("duration of %g s reached", self.duration)
+            self.request_stop()
+
+    def _write(self, goals: np.ndarray) -> None:
+        """The only place goals reach the bus: finite and inside the ranges, or not at all."""
+        if not self.bus_open:
+            return
+        if not np.all(np.isfinite(goals)):
+            self._fault("non-finite goal refused; the last valid goals are held")
+            return
+        goals = np.clip(goals, self.lower, self.upper)
+        self.bus.write_goals(goals)
+        self.goals = goals
+        self.goals_valid = True
+
+    # --- faults -----------------------------------------------------------------------------
+    def _take_present(self, present: Present) -> None:
+        self.present = present
+        for dxl_id in present.servos:
+            self.last_seen[dxl_id] = present.t
+        for dxl_id in present.alerts:
+            if self.state not in ("faulted", "starting"):
+                errors = self.bus.hardware_error(dxl_id)
+                name = self._joint_name(dxl_id)
+                self._fault(f"servo {dxl_id} ({name}) hardware error: "
+                            f"{', '.join(errors) or 'alert'}")
+
+    def _check_servos(self, now: float) -> None:
+        if self.state not in ("running", "paused", "holding", "ramping"):
+            return
+        window = self.cfg.fault.reply_window
+        silent = [i for i, t in self.last_seen.items() if t and now - t > window]
+        if silent:
+            names = ", ".join(f"{i} ({self._joint_name(i)})" for i in silent)
+            self._fault(f"no reply from servo {names} for more than {1e3 * window:.0f} ms")
+
+    def _joint_name(self, dxl_id: int) -> str:
+        return next((j.name for j in self.joints if j.id == dxl_id), "?")
+
+    def _fault(self, reason: str) -> None:
+        if self.state == "faulted":
+            return
+        log.error("fault: %s", reason)
+        self.state = "faulted"
+        self.reason = reason
+        self.ramp = None
+        if self.cfg.fault.action == "torque_off" and self.bus_open:
+            try:
+                self.bus.torque(False)
+                self.torque_on = False
+            except BusError as exc:
+                log.error("%s", exc)
+
+    def _bus_error(self, exc: BusError) -> None:
+        if isinstance(exc, BusGone):
+            if self.bus_open:
+                self.bus.close()
+            self.bus_open = False
+            self.read_pending = False
+            self._fault(f"bus gone: {exc}; reopening every {REOPEN_EVERY:g} s")
+            self._next_reopen = time.monotonic() + REOPEN_EVERY
+        else:
+            self._fault(str(exc))
+
+    def _faulted_step(self, now: float) -> None:
+        if not self.bus_open:
+            if now >= self._next_reopen:
+                self._next_reopen = now + REOPEN_EVERY
+                try:
+                    self._recover("bus back")
+                except BusError as exc:
+                    if self.bus_open:
+                        self.bus.close()
+                        self.bus_open = False
+                    log.debug("reopen failed: %s", exc)
+                    self.state = "faulted"
+            return
+        if self.cfg.fault.action == "hold" and self.goals_valid and self.torque_on:
+            self._write(self.goals)
+
+    def _recover(self, why: str) -> None:
+        """Back through the start-up sequence and ramp to the pose the motion holds."""
+        target = self.goals.copy()
+        then = self._resume_motion if self.motion is not None else self._start_motion
+        self._bring_up(target, then, why)
+        self.reason = ""
+        for k in self.last_seen:
+            self.last_seen[k] = 0.0
+        log.info("%s: recovering through the start-up ramp", why)
+
+    # --- stop -------------------------------------------------------------------------------
+    def _begin_stop(self) -> None:
+        log.info("stopping (%s)", self.cfg.stop.action)
+        self.notifier.stopping()
+        previous = self.state
+        self.state = "stopping"
+        self._stop_deadline = time.monotonic() + self.cfg.stop.timeout
+        if self.recorder is not None:
+            self._record_stop()
+        if self.cfg.stop.action == "rest" and previous not in ("faulted",) and self.bus_open \
+                and self.torque_on:
+            rest = self.robot.q0[self.idx_q].copy()
+            for name, angle in (self.cfg.stop.rest_posture or {}).items():
+                rest[[j.name for j in self.joints].index(name)] = angle
+            self.ramp = Ramp(np.clip(rest, self.lower, self.upper), self._finish_stop,
+                             self._stop_deadline, "stop")
+        else:
+            self.ramp = None
+
+    def _finish_stop(self) -> None:
+        self.ramp = None
+        if self.bus_open:
+            try:
+                if self.cfg.stop.torque == "off":
+                    self.bus.torque(False)
+                    self.torque_on = False
+            except BusError as exc:
+                log.error("%s", exc)
+        self.state = "stopped"
+        self._exit = True
+        log.info("stopped; torque %s", "off" if not self.torque_on else "kept on")
+
+    def _shutdown_bus(self) -> None:
+        if self.bus_open:
+            try:
+                self.bus.close()
+            except BusError:
+                pass
+            self.bus_open = False
+
+    # --- commands ---------------------------------------------------------------------------
+    def _commands(self) -> None:
+        while True:
+            try:
+                cmd = self.commands.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                cmd.reply = getattr(self, f"_cmd_{cmd.name}")(**cmd.args) or {"ok": True}
+            except UserError as exc:
+                cmd.reply = {"ok": False, "error": " ".join(exc.lines)}
+            except (TypeError, ValueError, KeyError) as exc:
+                cmd.reply = {"ok": False, "error": f"{cmd.name}: {exc}"}
+            cmd.done.set()
+
+    def _cmd_target(self, track: str, value: list, duration: float = 1.0) -> dict:
+        if self.motion is None:
+            raise UserError("no motion yet (still starting)")
+        names = [t.name for t in self.motion.tracks]
+        if track not in names:
+            raise UserError(f"no track {track!r} (tracks: {', '.join(names)})")
+        tr = self.motion.track(track)
+        values = np.asarray(value, dtype=float)
+        if values.shape != (tr.trajectory.dim,) or not np.all(np.isfinite(values)):
+            raise UserError(f"track {track!r} takes {tr.trajectory.dim} finite numbers "
+                            f"(got {value!r})")
+        if not (isinstance(duration, int | float) and math.isfinite(duration) and
+                0 < duration <= 600):
+            raise UserError(f"duration must be in (0, 600] s (got {duration!r})")
+        t = self.motion.t
+        now = tr.trajectory.sample(t).value
+        tr.set_trajectory(Trajectory(np.array([t, t + duration]), np.vstack([now, values])))
+        return {"ok": True, "track": track, "from": now.tolist(), "to": values.tolist(),
+                "t": round(t, 4), "duration": duration}
+
+    def _cmd_load(self, file: str) -> dict:
+        if not Path(file).is_file():
+            raise UserError(f"{file}: file not found")
+        choreo = load_choreography(file, self.robot)
+        if self.recorder is not None:
+            self._record_stop()
+        self.choreography = choreo
+        if self.motion is not None:
+            q = self.motion.q.copy()
+            self.motion = Motion(self.robot, choreo, self.params, q=q)
+        return {"ok": True, "choreography": choreo.name, "duration": choreo.duration}
+
+    def _cmd_pause(self) -> dict:
+        if self.state != "running":
+            raise UserError(f"cannot pause while {self.state}")
+        self.state = "paused"
+        return {"ok": True, "state": self.state}
+
+    def _cmd_hold(self) -> dict:
+        if self.state not in ("running", "paused"):
+            raise UserError(f"cannot hold while {self.state}")
+        self.state = "holding"
+        return {"ok": True, "state": self.state}
+
+    def _cmd_resume(self) -> dict:
+        if self.state in ("paused", "holding"):
+            self._resume_motion()
+        elif self.state == "faulted":
+            if not self.bus_open:
+                raise UserError("the bus is gone; robotd resumes by itself when it is back")
+            self._recover("resume")
+        else:
+            raise UserError(f"nothing to resume while {self.state}")
+        return {"ok": True, "state": self.state}
+
+    def _cmd_reboot(self, id: int) -> dict:  # noqa: A002 - the protocol's word
+        if id not in self.last_seen:
+            raise UserError(f"no servo {id} in the config")
+        if self.state != "faulted":
+            self._fault(f"reboot of servo {id} requested")
+        self.bus.reboot(id)
+        return {"ok": True, "id": id, "hardware_error": self.bus.hardware_error(id),
+                "state": self.state}
+
+    def _cmd_torque(self, on: bool) -> dict:
+        if on:
+            raise UserError("torque on goes through the start-up ramp: use resume")
+        if self.state != "faulted":
+            self._fault("torque off requested")
+        self.bus.torque(False)
+        self.torque_on = False
+        return {"ok": True, "torque": False}
+
+    def _cmd_record(self, action: str, file: str | None = None) -> dict:
+        if action == "start":
+            if not file:
+                raise UserError("record start needs a file")
+            if self.motion is None:
+                raise UserError("no motion to record yet")
+            if self.recorder is not None:
+                self._record_stop()
+            self.recorder = Recorder(self.motion)
+            self.record_path = file
+            self._rec_q, self._rec_v = self.motion.q.copy(), self.motion.v.copy()
+            return {"ok": True, "recording": file}
+        if action == "stop":
+            if self.recorder is None:
+                raise UserError("not recording")
+            path, ticks = self._record_stop()
+            return {"ok": True, "file": path, "ticks": ticks}
+        raise UserError(f"record: start or stop (got {action!r})")
+
+    def _record_stop(self) -> tuple[str, int]:
+        rec, path = self.recorder, self.record_path
+        self.recorder, self.record_path = None, None
+        assert rec is not None and path is not None
+        ticks = len(rec.rows["t"])
+        if ticks:
+            rec.recording().save(path)
+        log.info("recorded %d ticks to %s", ticks, path)
+        return path, ticks
+
+    def _cmd_shutdown(self) -> dict:
+        self.request_stop()
+        return {"ok": True, "state": "stopping"}
+
+    # --- status -----------------------------------------------------------------------------
+    def _status_line(self) -> str:
+        s = self.stats.summary()
+        return f"{self.state} {s['rate_hz'] or 0:.1f} Hz" + (f": {self.reason}"
+                                                             if self.reason else "")
+
+    def _publish(self, now: float) -> None:
+        if now - self._last_status < 0.05 and self.state == self._status.get("state"):
+            return
+        self._last_status = now
+        sol = self.solution
+        present = self.present
+        servos = []
+        for k, j in enumerate(self.joints):
+            st = present.servos.get(j.id) if present else None
+            servos.append({
+                "id": j.id, "joint": j.name,
+                "present": None if st is None or st.position is None else round(st.position, 5),
+                "goal": round(float(self.goals[k]), 5),
+                "temperature": None if st is None else st.temperature,
+                "error": 0 if st is None else st.error,
+                "missing_ms": round(1e3 * (now - self.last_seen[j.id]), 1)
+                if self.last_seen[j.id] else None})
+        status = {"state": self.state, "reason": self.reason, **self.stats.summary(),
+                  "choreography": self.choreography.name,
+                  "t": None if self.motion is None else round(self.motion.t, 4),
+                  "zmp": None if sol is None else [round(float(x), 5) for x in sol.zmp],
+                  "zmp_margin": None if sol is None else round(float(sol.zmp_margin), 5),
+                  "valid": None if sol is None else bool(sol.valid),
+                  "corrected_ticks": self.corrected, "invalid_ticks": self.invalid,
+                  "tracks": None if sol is None else {k: round(v, 6) for k, v in
+                                                      sol.track_errors.items()},
+                  "torque": self.torque_on, "recording": self.record_path,
+                  "read": None if present is None else present.method,
+                  "servos": servos}
+        with self._status_lock:
+            self._status = status
+        if self.notifier.watchdog_interval and now - self._last_watchdog >= \
+                self.notifier.watchdog_interval:
+            self._last_watchdog = now
+            self.notifier.watchdog()
+            self.notifier.status(self._status_line())

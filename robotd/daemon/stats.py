@@ -1,0 +1,54 @@
+"""Rolling loop statistics: tick jitter, solver time, achieved rate (ring buffers)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class Ring:
+    def __init__(self, size: int = 4096):
+        self.data = np.zeros(size)
+        self.n = 0
+
+    def add(self, x: float) -> None:
+        self.data[self.n % len(self.data)] = x
+        self.n += 1
+
+    def values(self) -> np.ndarray:
+        return self.data[: min(self.n, len(self.data))].copy()
+
+    def percentiles(self, *qs: float) -> list[float | None]:
+        v = self.values()
+        return [float(np.percentile(v, q)) if len(v) else None for q in qs]
+
+
+class LoopStats:
+    def __init__(self, period: float):
+        self.period = period
+        self.jitter = Ring()  # s, tick start − deadline
+        self.solver = Ring()  # s per solve
+        self.work = Ring()  # s of work per tick (collect … request)
+        self.starts = Ring(512)  # monotonic tick starts, for the achieved rate
+        self.overruns = 0  # ticks that began a whole period late (skipped, never bursted)
+        self.ticks = 0
+
+    def rate(self) -> float | None:
+        s = np.sort(self.starts.values())
+        if len(s) < 2:
+            return None
+        return (len(s) - 1) / (s[-1] - s[0]) if s[-1] > s[0] else None
+
+    def summary(self) -> dict:
+        j50, j99 = self.jitter.percentiles(50, 99)
+        s50, s99 = self.solver.percentiles(50, 99)
+        w50, w99 = self.work.percentiles(50, 99)
+        jit = self.jitter.values()
+        ms = lambda x: None if x is None else round(1e3 * x, 4)  # noqa: E731
+        rate = self.rate()
+        return {"rate_hz": None if rate is None else round(rate, 2),
+                "target_rate_hz": round(1 / self.period, 2),
+                "jitter_p50_ms": ms(j50), "jitter_p99_ms": ms(j99),
+                "jitter_max_ms": ms(float(jit.max())) if len(jit) else None,
+                "overruns": self.overruns, "ticks": self.ticks,
+                "solver_p50_ms": ms(s50), "solver_p99_ms": ms(s99),
+                "tick_work_p50_ms": ms(w50), "tick_work_p99_ms": ms(w99)}
