@@ -192,6 +192,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     from robotd.daemon.server import ControlServer
 
     setup()
+    import faulthandler
+
+    faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID` prints every thread's stack
     robot = load_robot(args.config)
     choreo = _choreography(robot, args.choreography)
     b = robot.config.bus

@@ -378,27 +378,63 @@ class DynamixelBus(Bus):
         return Present(time.monotonic(), positions, servos, missing, method)
 
     # --- writes -------------------------------------------------------------------------------
+    def _ticks(self, angles: np.ndarray) -> np.ndarray:
+        """Goal ticks of every joint at once (rounded, inside each servo's position range)."""
+        c = self._conv
+        raw = np.rint(c["centre"] + c["direction"] * (angles - c["offset"]) * c["per_rad"])
+        return np.clip(raw, c["tmin"], c["tmax"]).astype(np.int64)
+
+    @property
+    def _conv(self) -> dict[str, np.ndarray]:
+        conv = getattr(self, "_conv_cache", None)
+        if conv is None:
+            js = self.joints
+            conv = self._conv_cache = {
+                "centre": np.array([j.servo.center_ticks for j in js], dtype=float),
+                "direction": np.array([j.direction for j in js], dtype=float),
+                "offset": np.array([j.offset for j in js]),
+                "per_rad": np.array([j.servo.ticks_per_rad for j in js]),
+                "tmin": np.array([j.servo.position_min_ticks for j in js]),
+                "tmax": np.array([j.servo.position_max_ticks for j in js]),
+                "lower": np.array([j.lower for j in js]) - 1e-9,
+                "upper": np.array([j.upper for j in js]) + 1e-9}
+        return conv
+
     def write_goals(self, angles: np.ndarray) -> None:
+        """One Sync Write of every goal. Refuses (ValueError) anything non-finite or outside the
+        configured ranges: nothing like that ever reaches a servo."""
         angles = np.asarray(angles, dtype=float)
+        c = self._conv
         if angles.shape != (len(self.joints),) or not np.all(np.isfinite(angles)):
             raise ValueError(f"goals must be {len(self.joints)} finite angles")
-        for j, a in zip(self.joints, angles, strict=True):
-            if not j.lower - 1e-9 <= a <= j.upper + 1e-9:
-                raise ValueError(f"goal {a:.4f} rad for {j.name} outside [{j.lower}, {j.upper}]")
-        size = self.model.item("goal_position").size
+        bad = np.flatnonzero((angles < c["lower"]) | (angles > c["upper"]))
+        if len(bad):
+            j = self.joints[bad[0]]
+            raise ValueError(f"goal {angles[bad[0]]:.4f} rad for {j.name} outside "
+                             f"[{j.lower}, {j.upper}]")
+        ticks = self._ticks(angles)
         if not self.uniform:
-            for j, a in zip(self.joints, angles, strict=True):
-                self._write(j.id, "goal_position", int(j.servo.rad_to_ticks(a, j.direction,
-                                                                            j.offset)))
+            for j, t in zip(self.joints, ticks.tolist(), strict=True):
+                self._write(j.id, "goal_position", t)
             return
-        group = sdk.GroupSyncWrite(self.port, self.ph, self.model.item("goal_position").address,
-                                   size)
-        for j, a in zip(self.joints, angles, strict=True):
-            ticks = int(j.servo.rad_to_ticks(a, j.direction, j.offset))
-            group.addParam(j.id, list(ticks.to_bytes(size, "little", signed=False)))
+        group = self._goal_group
+        size = group.data_length
+        for j, t in zip(self.joints, ticks.tolist(), strict=True):
+            group.changeParam(j.id, list(t.to_bytes(size, "little")))
         result = self._io(group.txPacket)
         if result != _OK:
             raise BusError(f"sync write of goals: {self.ph.getTxRxResult(result)}")
+
+    @property
+    def _goal_group(self) -> sdk.GroupSyncWrite:
+        """One GroupSyncWrite for the goals, kept for the port's lifetime."""
+        group = getattr(self, "_group", None)
+        if group is None or group.port is not self.port:
+            item = self.model.item("goal_position")
+            group = self._group = sdk.GroupSyncWrite(self.port, self.ph, item.address, item.size)
+            for j in self.joints:
+                group.addParam(j.id, [0] * item.size)
+        return group
 
     def torque(self, on: bool, ids: list[int] | None = None) -> None:
         for dxl_id in ids or self.ids:

@@ -10,6 +10,7 @@ States: starting → ramping → running ⇄ paused / holding → faulted → st
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import logging
 import math
@@ -34,7 +35,7 @@ from robotd.solver import SolverParams, Trajectory
 
 log = logging.getLogger("robotd.daemon")
 
-SPIN = 0.0005  # s before a deadline spent spinning instead of sleeping
+SPIN = 0.0003  # s before a deadline spent spinning instead of sleeping
 REOPEN_EVERY = 1.0  # s between attempts to reopen a vanished bus
 
 
@@ -100,7 +101,7 @@ class Daemon:
         self._last_status = 0.0
         self._running_since: float | None = None
         self._tick_index = 0
-        self._status: dict = {"state": self.state}
+        self._snapshot: dict = {"state": self.state}
         self._status_lock = threading.Lock()
         self.exit_code = 0
 
@@ -115,10 +116,6 @@ class Daemon:
         if not cmd.done.wait(timeout):
             return {"ok": False, "error": "the loop did not answer in time"}
         return cmd.reply or {"ok": True}
-
-    def status(self) -> dict:
-        with self._status_lock:
-            return dict(self._status)
 
     # --- start-up ---------------------------------------------------------------------------
     def _bring_up(self, then_target: np.ndarray, then: Callable[[], None], what: str) -> None:
@@ -401,10 +398,8 @@ class Daemon:
 
     def _shutdown_bus(self) -> None:
         if self.bus_open:
-            try:
+            with contextlib.suppress(BusError):
                 self.bus.close()
-            except BusError:
-                pass
             self.bus_open = False
 
     # --- commands ---------------------------------------------------------------------------
@@ -535,38 +530,51 @@ class Daemon:
                                                              if self.reason else "")
 
     def _publish(self, now: float) -> None:
-        if now - self._last_status < 0.05 and self.state == self._status.get("state"):
+        """Hand a snapshot to the socket thread (every 50 ms); the socket thread formats it."""
+        if now - self._last_status < 0.05 and self.state == self._snapshot.get("state"):
             return
         self._last_status = now
-        sol = self.solution
-        present = self.present
-        servos = []
-        for k, j in enumerate(self.joints):
-            st = present.servos.get(j.id) if present else None
-            servos.append({
-                "id": j.id, "joint": j.name,
-                "present": None if st is None or st.position is None else round(st.position, 5),
-                "goal": round(float(self.goals[k]), 5),
-                "temperature": None if st is None else st.temperature,
-                "error": 0 if st is None else st.error,
-                "missing_ms": round(1e3 * (now - self.last_seen[j.id]), 1)
-                if self.last_seen[j.id] else None})
-        status = {"state": self.state, "reason": self.reason, **self.stats.summary(),
-                  "choreography": self.choreography.name,
-                  "t": None if self.motion is None else round(self.motion.t, 4),
-                  "zmp": None if sol is None else [round(float(x), 5) for x in sol.zmp],
-                  "zmp_margin": None if sol is None else round(float(sol.zmp_margin), 5),
-                  "valid": None if sol is None else bool(sol.valid),
-                  "corrected_ticks": self.corrected, "invalid_ticks": self.invalid,
-                  "tracks": None if sol is None else {k: round(v, 6) for k, v in
-                                                      sol.track_errors.items()},
-                  "torque": self.torque_on, "recording": self.record_path,
-                  "read": None if present is None else present.method,
-                  "servos": servos}
+        snapshot = {"state": self.state, "reason": self.reason, "now": now,
+                    "stats": self.stats, "solution": self.solution, "present": self.present,
+                    "goals": self.goals.copy(), "last_seen": dict(self.last_seen),
+                    "t": None if self.motion is None else self.motion.t,
+                    "corrected": self.corrected, "invalid": self.invalid,
+                    "torque": self.torque_on, "recording": self.record_path,
+                    "choreography": self.choreography.name}
         with self._status_lock:
-            self._status = status
+            self._snapshot = snapshot
         if self.notifier.watchdog_interval and now - self._last_watchdog >= \
                 self.notifier.watchdog_interval:
             self._last_watchdog = now
             self.notifier.watchdog()
             self.notifier.status(self._status_line())
+
+    def status(self) -> dict:
+        """The status object (socket thread): state, loop and solver figures, ZMP, servos."""
+        with self._status_lock:
+            snap = dict(self._snapshot)
+        if "stats" not in snap:
+            return {"state": snap.get("state", self.state), "reason": self.reason}
+        sol, present, now = snap["solution"], snap["present"], snap["now"]
+        servos = []
+        for k, j in enumerate(self.joints):
+            st = present.servos.get(j.id) if present else None
+            seen = snap["last_seen"][j.id]
+            servos.append({
+                "id": j.id, "joint": j.name,
+                "present": None if st is None or st.position is None else round(st.position, 5),
+                "goal": round(float(snap["goals"][k]), 5),
+                "temperature": None if st is None else st.temperature,
+                "error": 0 if st is None else st.error,
+                "missing_ms": round(1e3 * (now - seen), 1) if seen else None})
+        return {"state": snap["state"], "reason": snap["reason"], **snap["stats"].summary(),
+                "choreography": snap["choreography"],
+                "t": None if snap["t"] is None else round(snap["t"], 4),
+                "zmp": None if sol is None else [round(float(x), 5) for x in sol.zmp],
+                "zmp_margin": None if sol is None else round(float(sol.zmp_margin), 5),
+                "valid": None if sol is None else bool(sol.valid),
+                "corrected_ticks": snap["corrected"], "invalid_ticks": snap["invalid"],
+                "tracks": None if sol is None else {k: round(v, 6) for k, v in
+                                                    sol.track_errors.items()},
+                "torque": snap["torque"], "recording": snap["recording"],
+                "read": None if present is None else present.method, "servos": servos}

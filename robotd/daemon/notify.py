@@ -27,9 +27,10 @@ class Notifier:
         try:
             if self._sock is None:
                 self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM | socket.SOCK_CLOEXEC)
+                self._sock.setblocking(False)  # never let a full socket stall the loop
             self._sock.sendto("\n".join(fields).encode(), self.address)
         except OSError:
-            pass  # systemd gone: nothing to tell
+            pass  # systemd gone or not reading: the message is dropped, the loop goes on
 
     def ready(self, status: str) -> None:
         self.send("READY=1", f"STATUS={status}")

@@ -38,7 +38,7 @@ def validate(request: object) -> tuple[str, dict] | str:
     if not isinstance(request, dict):
         return "a request is a JSON object like {\"cmd\": \"status\"}"
     cmd = request.get("cmd")
-    if cmd not in COMMANDS:
+    if not isinstance(cmd, str) or cmd not in COMMANDS:
         return f"unknown cmd {cmd!r} (expected one of {', '.join(COMMANDS)})"
     spec = COMMANDS[cmd]
     args = {k: v for k, v in request.items() if k != "cmd"}
@@ -145,6 +145,9 @@ class ControlServer:
             return json.dumps(self._reply(line), allow_nan=False).encode()
         except ValueError:
             return json.dumps({"ok": False, "error": "reply not representable"}).encode()
+        except Exception as exc:  # noqa: BLE001 - no request may take the server down
+            log.exception("socket request failed")
+            return json.dumps({"ok": False, "error": f"internal error: {exc}"}).encode()
 
     def _reply(self, line: bytes) -> dict:
         if len(line) > MAX_REQUEST:

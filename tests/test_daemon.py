@@ -1,0 +1,316 @@
+"""The daemon end to end: `robotd mockbus` and `robotd run` as separate processes on a pty,
+driven through the control socket as a user would."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from robotd.bus.mock import MockBus
+from robotd.model import load_robot
+from robotd.robotctl import request
+from tests.conftest import CONFIGS, ROOT
+
+RATE = 200.0
+
+
+def fast_config(tmp_path: Path, extra: str = "") -> Path:
+    """op3.yaml with a quicker start-up ramp (tests need not wait 3 s per start)."""
+    text = (CONFIGS / "op3.yaml").read_text().replace(
+        "start: {ramp_velocity: 0.5}", "start: {ramp_velocity: 2.0}") + extra
+    path = tmp_path / "op3.yaml"
+    path.write_text(text)
+    return path
+
+
+class Rig:
+    """mockbus + robotd run, with a fake NOTIFY_SOCKET."""
+
+    def __init__(self, tmp_path: Path, mock_args=(), config: Path | None = None,
+                 choreo: str = "op3_reach.yaml", run_args=()):
+        self.tmp = tmp_path
+        self.config = config or fast_config(tmp_path)
+        self.trace = tmp_path / "trace.jsonl"
+        self.link = tmp_path / "ttyDXL"
+        self.sock = tmp_path / "robotd.sock"
+        self.notify_path = tmp_path / "notify.sock"
+        self.notify = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self.notify.bind(str(self.notify_path))
+        self.notify.settimeout(0.1)
+        self.messages: list[str] = []
+        self.mock = subprocess.Popen(
+            [sys.executable, "-m", "robotd", "mockbus", "--config", str(self.config),
+             "--trace", str(self.trace), "--link", str(self.link), *mock_args],
+            stdout=subprocess.PIPE, text=True, cwd=ROOT)
+        assert self.mock.stdout.readline().strip() == str(self.link)
+        env = dict(os.environ, NOTIFY_SOCKET=str(self.notify_path), WATCHDOG_USEC="1000000")
+        self.log = open(tmp_path / "robotd.log", "w")  # noqa: SIM115
+        self.daemon = subprocess.Popen(
+            [sys.executable, "-m", "robotd", "run", "--config", str(self.config), "--port",
+             str(self.link), "--socket", str(self.sock), "--choreography",
+             str(CONFIGS / "choreography" / choreo), *run_args],
+            stdout=self.log, stderr=subprocess.STDOUT, env=env, cwd=ROOT)
+
+    def pump(self) -> None:
+        while True:
+            try:
+                self.messages.append(self.notify.recv(4096).decode())
+            except (TimeoutError, BlockingIOError):
+                return
+
+    def wait_ready(self, timeout: float = 30) -> None:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            self.pump()
+            if any("READY=1" in m for m in self.messages):
+                return
+            assert self.daemon.poll() is None, self.output()
+        raise AssertionError(f"no READY=1 within {timeout} s\n{self.output()}")
+
+    def ctl(self, **payload) -> dict:
+        return request(str(self.sock), payload)
+
+    def wait_state(self, state: str, timeout: float = 20) -> dict:
+        t0 = time.monotonic()
+        st = {}
+        while time.monotonic() - t0 < timeout:
+            st = self.ctl(cmd="status")
+            if st["state"] == state:
+                return st
+            time.sleep(0.05)
+        raise AssertionError(f"state {st.get('state')} ({st.get('reason')}), wanted {state}\n"
+                             f"{self.output()}")
+
+    def output(self) -> str:
+        if not self.log.closed:
+            self.log.flush()
+        return (self.tmp / "robotd.log").read_text()
+
+    def events(self) -> list[dict]:
+        return [json.loads(x) for x in self.trace.read_text().splitlines() if x.strip()]
+
+    def stop(self) -> int:
+        if self.daemon.poll() is None:
+            self.daemon.send_signal(signal.SIGTERM)
+        try:
+            code = self.daemon.wait(timeout=30)
+        finally:
+            self.mock.terminate()
+            self.mock.wait(timeout=10)
+            self.notify.close()
+            self.log.close()
+        return code
+
+
+@pytest.fixture
+def rig_factory(tmp_path):
+    rigs = []
+
+    def make(**kw) -> Rig:
+        rig = Rig(tmp_path, **kw)
+        rigs.append(rig)
+        return rig
+
+    yield make
+    for rig in rigs:
+        if rig.daemon.poll() is None:
+            rig.daemon.kill()
+        if rig.mock.poll() is None:
+            rig.mock.kill()
+
+
+def test_start_ramp_run_target_record_and_stop(rig_factory, tmp_path):
+    rig = rig_factory()
+    rig.wait_ready()
+    st = rig.wait_state("running")
+    assert st["servos"] and len(st["servos"]) == 20 and st["valid"]
+    time.sleep(2.0)
+    reply = rig.ctl(cmd="target", track="right_hand", value=[0.03, 0.0, 0.03], duration=0.5)
+    assert reply["ok"], reply
+    rec = tmp_path / "rec.npz"
+    assert rig.ctl(cmd="record", action="start", file=str(rec))["ok"]
+    time.sleep(1.5)
+    stopped = rig.ctl(cmd="record", action="stop")
+    assert stopped["ok"] and stopped["ticks"] > 200, (stopped, rig.output())
+    status = rig.ctl(cmd="status")
+    for key in ("state", "rate_hz", "jitter_p99_ms", "overruns", "solver_p99_ms", "zmp",
+                "valid", "servos"):
+        assert key in status
+    assert status["tracks"]["right_hand"] < 0.005  # the live target was reached
+    rig.pump()
+    assert any("WATCHDOG=1" in m for m in rig.messages)
+    assert rig.stop() == 0
+
+    with np.load(rec) as f:
+        assert f["goal"].shape[1] == 20 and f["valid"].all() and len(f["t"]) == stopped["ticks"]
+
+    robot = load_robot(rig.config)
+    ev = rig.events()
+    writes = [e for e in ev if e.get("inst") == "sync_write" and e["addr"] == 116]
+    torque_on = next(i for i, e in enumerate(ev) if e.get("item") == "torque_enable"
+                     and e["value"] == 1)
+    first_write = next(i for i, e in enumerate(ev) if e.get("inst") == "sync_write")
+    assert first_write < torque_on, "torque on only after goal = present"
+    # The first goal is the present position (clipped into range): no jump at torque-on.
+    start = MockBus.from_table({j.id: j.servo for j in robot.joints})
+    for j in robot.joints:
+        present = start.servos[j.id].position
+        lo, hi = sorted(j.servo.rad_to_ticks(x, j.direction, j.offset) for x in
+                        (j.lower, j.upper))
+        assert abs(writes[0]["values"][str(j.id)] - min(max(present, lo), hi)) <= 1, j.name
+    # Every goal ever written is inside its range.
+    for j in robot.joints:
+        lo, hi = sorted(j.servo.rad_to_ticks(x, j.direction, j.offset) for x in
+                        (j.lower, j.upper))
+        assert all(lo <= w["values"][str(j.id)] <= hi for w in writes), j.name
+    # One sync write per tick at the configured rate (±2 %) while running.
+    t = np.array([w["t"] for w in writes])
+    steady = t[(t > t[0] + 3.0) & (t < t[-1] - 1.0)]
+    rate = (len(steady) - 1) / (steady[-1] - steady[0])
+    print(f"sync writes at {rate:.2f} Hz")
+    assert abs(rate - RATE) / RATE < 0.02, f"{rate:.1f} Hz"
+    # Torque as configured (stop.torque: off) at exit.
+    last = {}
+    for e in ev:
+        if e.get("item") == "torque_enable":
+            last[e["id"]] = e["value"]
+    assert set(last) == set(range(1, 21)) and not any(last.values())
+
+
+def test_silent_servo_faults_and_the_process_survives(rig_factory):
+    rig = rig_factory(mock_args=["--silent", "7:6.0"])
+    rig.wait_ready()
+    st = rig.wait_state("faulted", timeout=20)
+    assert "servo 7 (r_hip_yaw)" in st["reason"]
+    time.sleep(0.5)
+    assert rig.daemon.poll() is None
+    assert rig.ctl(cmd="shutdown")["ok"]
+    assert rig.stop() == 0
+
+
+def test_hardware_error_then_reboot_and_resume(rig_factory):
+    rig = rig_factory(mock_args=["--overload", "12:5.0"])
+    rig.wait_ready()
+    st = rig.wait_state("faulted", timeout=20)
+    assert "servo 12 (l_hip_pitch) hardware error: overload" in st["reason"]
+    reply = rig.ctl(cmd="reboot", id=12)
+    assert reply["ok"] and reply["hardware_error"] == []
+    assert rig.ctl(cmd="resume")["ok"]
+    rig.wait_state("running", timeout=20)
+    assert rig.stop() == 0
+
+
+def test_bus_gone_and_back(rig_factory):
+    rig = rig_factory(mock_args=["--vanish", "6.0:2.0"])
+    rig.wait_ready()
+    st = rig.wait_state("faulted", timeout=20)
+    assert "bus gone" in st["reason"]
+    rig.wait_state("running", timeout=20)  # reopened and ramped back by itself
+    assert rig.stop() == 0
+
+
+def test_socket_rejects_bad_input_and_the_loop_keeps_running(rig_factory):
+    rig = rig_factory()
+    rig.wait_ready()
+    rig.wait_state("running")
+    bad = [{"cmd": "target", "track": "right_hand", "value": [float("nan"), 0, 0]},
+           {"cmd": "target", "track": "right_hand", "value": [1e400, 0, 0]},
+           {"cmd": "target", "track": "nope", "value": [0, 0, 0]},
+           {"cmd": "target", "track": "right_hand", "value": [0, 0]},
+           {"cmd": "fly"}, {"cmd": "reboot", "id": "x"}, {"cmd": "status", "extra": 1}, [1, 2]]
+    for payload in bad:
+        reply = rig.ctl(**payload) if isinstance(payload, dict) else _raw(rig, payload)
+        assert reply["ok"] is False and reply["error"], payload
+    for line in (b"not json\n", b"{\"cmd\": \n", b"\xff\xfe\n", b"x" * 70000 + b"\n"):
+        reply = _raw_bytes(rig, line)
+        assert reply["ok"] is False
+    _fuzz(rig)
+    st = rig.ctl(cmd="status")
+    assert st["state"] == "running" and st["valid"]
+    assert rig.stop() == 0
+
+
+def _raw(rig: Rig, payload) -> dict:
+    return _raw_bytes(rig, json.dumps(payload).encode() + b"\n")
+
+
+def _raw_bytes(rig: Rig, data: bytes) -> dict:
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+        s.settimeout(10)
+        s.connect(str(rig.sock))
+        s.sendall(data)
+        buf = b""
+        while not buf.endswith(b"\n"):
+            chunk = s.recv(65536)
+            if not chunk:
+                break
+            buf += chunk
+    return json.loads(buf)
+
+
+def _fuzz(rig: Rig) -> None:
+    @settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
+    @given(st.one_of(st.binary(min_size=1, max_size=200).filter(lambda b: b"\n" not in b),
+                     st.dictionaries(st.sampled_from(["cmd", "track", "value", "id", "file",
+                                                      "action", "on", "duration", "x"]),
+                                     st.one_of(st.none(), st.booleans(), st.integers(),
+                                               st.floats(), st.text(max_size=10),
+                                               st.lists(st.floats(), max_size=4)),
+                                     max_size=4).map(lambda d: json.dumps(d).encode())))
+    def fuzz(line):
+        if any(word in line for word in (b"shutdown", b"torque", b"load", b"reboot", b"pause",
+                                         b"hold", b"record")):
+            return  # valid commands that change the state are tested on their own
+        reply = _raw_bytes(rig, line + b"\n")
+        assert isinstance(reply, dict) and "ok" in reply
+
+    fuzz()
+
+
+def test_two_daemons_on_one_port(rig_factory, tmp_path):
+    rig = rig_factory()
+    rig.wait_ready()
+    other = subprocess.run(
+        [sys.executable, "-m", "robotd", "run", "--config", str(rig.config), "--port",
+         str(rig.link), "--socket", str(tmp_path / "other.sock")],
+        capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert other.returncode == 2
+    assert "is in use by" in other.stderr and f"pid {rig.daemon.pid} (" in other.stderr
+    assert rig.daemon.poll() is None
+    assert rig.stop() == 0
+
+
+def test_missing_port_is_one_line(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-m", "robotd", "run", "--config", str(CONFIGS / "op3.yaml"),
+         "--port", "/dev/ttyUSB_nope", "--socket", str(tmp_path / "s.sock")],
+        capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert out.returncode == 2
+    errors = [x for x in out.stderr.splitlines() if "error" in x]
+    assert errors == ["error   cannot open /dev/ttyUSB_nope: no such device "
+                      "(is the USB adapter plugged in?)"]
+    assert "Traceback" not in out.stderr
+
+
+@pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="no systemd-analyze")
+def test_systemd_unit_verifies(tmp_path):
+    unit = (ROOT / "systemd" / "robotd.service").read_text().replace(
+        "/opt/robotd/.venv/bin/robotd", str(Path(sys.executable).with_name("robotd")))
+    path = tmp_path / "robotd.service"
+    path.write_text(unit)
+    out = subprocess.run(["systemd-analyze", "verify", str(path)], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert "Type=notify" in unit and "WatchdogSec=" in unit and "dialout" in unit
