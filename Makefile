@@ -17,6 +17,7 @@ $(VENV)/.installed-%: pyproject.toml | $(BIN)/python
 
 demo: $(VENV)/.installed-plot
 	$(BIN)/robotd check configs/human34.yaml
+	$(BIN)/python -m robotd.demo
 
 test: $(VENV)/.installed-test
 	$(BIN)/ruff check robotd tests benchmarks

@@ -1,0 +1,86 @@
+"""`make demo`: the whole product on the embedded default robot, against the mock bus.
+
+Starts `robotd mockbus` for human34, runs the daemon on it with the paper's reach, moves the
+hand target live through the control socket, records, stops cleanly, plots, and prints where the
+figures are and the loop statistics.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from robotd.plot import plot_recording
+from robotd.robotctl import request
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _wait(sock: Path, state: str, daemon: subprocess.Popen, timeout: float = 60) -> dict:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if daemon.poll() is not None:
+            raise SystemExit(f"robotd exited with status {daemon.returncode}")
+        try:
+            st = request(str(sock), {"cmd": "status"})
+            if st.get("state") == state:
+                return st
+        except (FileNotFoundError, ConnectionRefusedError):
+            pass
+        time.sleep(0.1)
+    raise SystemExit(f"robotd did not reach {state!r} within {timeout:g} s")
+
+
+def main(out: str = "out/demo") -> int:
+    out_dir = (ROOT / out).resolve()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    config = ROOT / "configs" / "human34.yaml"
+    choreo = ROOT / "configs" / "choreography" / "human34_reach.yaml"
+    sock = out_dir / "robotd.sock"
+    py = sys.executable
+    mock = subprocess.Popen([py, "-m", "robotd", "mockbus", "--config", str(config), "--trace",
+                             str(out_dir / "trace.jsonl")], stdout=subprocess.PIPE, text=True)
+    pty = mock.stdout.readline().strip()
+    print(f"mock bus for human34 (28 virtual XM430-W350) on {pty}")
+    log = open(out_dir / "robotd.log", "w")  # noqa: SIM115
+    daemon = subprocess.Popen([py, "-m", "robotd", "run", "--config", str(config), "--port", pty,
+                               "--socket", str(sock), "--choreography", str(choreo)],
+                              stdout=log, stderr=subprocess.STDOUT)
+    try:
+        print("robotd: start-up (ping, configure, goal = present, torque on, ramp) …")
+        _wait(sock, "running", daemon)
+        rec = out_dir / "recording.npz"
+        request(str(sock), {"cmd": "record", "action": "start", "file": str(rec)})
+        print("running the paper's reach (right hand forward and slightly down)")
+        time.sleep(3.0)
+        reply = request(str(sock), {"cmd": "target", "track": "right_hand",
+                                    "value": [0.25, -0.10, 0.10], "duration": 1.0})
+        print(f"live target change through the socket: right_hand → {reply['to']} over 1 s")
+        time.sleep(2.5)
+        stopped = request(str(sock), {"cmd": "record", "action": "stop"})
+        status = request(str(sock), {"cmd": "status"})
+        daemon.send_signal(signal.SIGTERM)
+        code = daemon.wait(timeout=60)
+        print(f"robotd stopped cleanly (exit {code}, torque off)")
+    finally:
+        if daemon.poll() is None:
+            daemon.kill()
+        mock.terminate()
+        mock.wait(timeout=10)
+        log.close()
+    plots = plot_recording(rec, out_dir / "plots")
+    keys = ("rate_hz", "target_rate_hz", "jitter_p50_ms", "jitter_p99_ms", "overruns",
+            "solver_p50_ms", "solver_p99_ms", "corrected_ticks", "invalid_ticks")
+    print(f"recording: {stopped['file']} ({stopped['ticks']} ticks)")
+    print("figures:\n" + "\n".join(f"  {p}" for p in plots))
+    print("loop: " + json.dumps({k: status.get(k) for k in keys}))
+    print(f"daemon log: {out_dir / 'robotd.log'}; bus trace: {out_dir / 'trace.jsonl'}")
+    return 0 if code == 0 else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
