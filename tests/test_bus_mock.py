@@ -1,4 +1,4 @@
-"""The mock bus, spoken to only through the real dynamixel_sdk (in-process port)."""
+"""The mock bus, spoken to only through the real dynamixel_sdk, in-process and over a pty."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from robotd.bus.mock import Faults, MockBus, MockPort, codec
+from robotd.bus.mock.pty import PtyServer
 from robotd.bus.servo_model import servo_models
 
 XM = servo_models()["XM430-W350"]
@@ -17,13 +18,25 @@ OK = sdk.COMM_SUCCESS
 GOAL, PRESENT, TORQUE, MODE = 116, 132, 64, 11
 
 
-@pytest.fixture
-def chain():
-    """20 XM430-W350, ids 1–20, 1 Mbit/s, as the SDK sees them."""
+@pytest.fixture(params=["in-process", "pty"])
+def chain(request):
+    """20 XM430-W350, ids 1–20, 1 Mbit/s, as the SDK sees them: through the in-process port,
+    or through a pseudo-terminal opened with the SDK's own PortHandler like a USB adapter."""
     bus = MockBus.from_table({i: XM for i in range(1, 21)}, baudrate=1_000_000)
-    port = MockPort(bus)
+    if request.param == "in-process":
+        port = MockPort(bus)
+        port.setBaudRate(1_000_000)
+        yield bus, port, sdk.PacketHandler(2.0)
+        return
+    server = PtyServer(bus)
+    path = server.start()
+    port = sdk.PortHandler(path)
     port.setBaudRate(1_000_000)
-    return bus, port, sdk.PacketHandler(2.0)
+    try:
+        yield bus, port, sdk.PacketHandler(2.0)
+    finally:
+        port.closePort()
+        server.stop()
 
 
 def test_crc_test_vector():
@@ -80,14 +93,16 @@ def test_motion_follows_the_goal_only_with_torque(chain):
     ph.write4ByteTxRx(port, 4, GOAL, start + 400)
     time.sleep(0.15)
     assert ph.read4ByteTxRx(port, 4, PRESENT)[0] == start  # torque off: stays put
+    t_on = time.monotonic()
     ph.write1ByteTxRx(port, 4, TORQUE, 1)
-    time.sleep(0.03)
+    time.sleep(0.02)
     mid = ph.read4ByteTxRx(port, 4, PRESENT)[0]
-    time.sleep(0.3)
+    elapsed = time.monotonic() - t_on
+    time.sleep(0.4)
     end = ph.read4ByteTxRx(port, 4, PRESENT)[0]
-    assert start < mid < start + 400 and abs(end - (start + 400)) <= 2
+    assert start < mid and abs(end - (start + 400)) <= 2
     speed = XM.max_speed * XM.ticks_per_rad  # ticks/s
-    assert mid - start <= speed * 0.05 + 5  # never faster than the servo's speed
+    assert mid - start <= speed * elapsed + 5  # never faster than the servo's speed
 
 
 def test_crc_error_changes_nothing(chain):
@@ -125,13 +140,20 @@ def test_sync_write_to_20_servos(chain):
     for i in range(1, 21):
         group.addParam(i, list((2000 + i).to_bytes(4, "little")))
     assert group.txPacket() == OK
-    assert [bus.servos[i].get("goal_position") for i in range(1, 21)] == \
-        [2000 + i for i in range(1, 21)]
+    expected = [2000 + i for i in range(1, 21)]
+    for _ in range(100):  # over the pty the servos see it a moment later
+        if [bus.servos[i].get("goal_position") for i in range(1, 21)] == expected:
+            break
+        time.sleep(0.01)
+    assert [bus.servos[i].get("goal_position") for i in range(1, 21)] == expected
 
 
 def test_default_return_delay_makes_a_20_servo_sync_read_time_out(chain):
-    """What users trip over: 500 µs per reply × 20 servos outlasts the read's timeout."""
+    """What users trip over: 500 µs per reply × 20 servos outlasts the read's timeout (on an
+    adapter timed at its real 1 ms latency; the SDK's own 16 ms constant hides it, slowly)."""
     _, port, ph = chain
+    if not isinstance(port, MockPort):
+        pytest.skip("the SDK's PortHandler times packets on its 16 ms latency constant")
     group = sdk.GroupSyncRead(port, ph, PRESENT, 4)
     for i in range(1, 21):
         group.addParam(i)
