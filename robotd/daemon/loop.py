@@ -259,7 +259,12 @@ class Daemon:
         motion = self.motion
         assert motion is not None
         t0 = time.perf_counter()
-        tick = motion.step()
+        try:
+            tick = motion.step()
+        except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
+            self._fault(f"the solver failed ({type(exc).__name__}: {exc}); the last valid "
+                        "goals are held")
+            return
         self.stats.solver.add(time.perf_counter() - t0)
         sol = tick.solution
         self.solution = sol
@@ -411,10 +416,16 @@ class Daemon:
                 return
             try:
                 cmd.reply = getattr(self, f"_cmd_{cmd.name}")(**cmd.args) or {"ok": True}
+            except BusError as exc:
+                cmd.reply = {"ok": False, "error": " ".join(exc.lines)}
+                self._bus_error(exc)
             except UserError as exc:
                 cmd.reply = {"ok": False, "error": " ".join(exc.lines)}
             except (TypeError, ValueError, KeyError) as exc:
                 cmd.reply = {"ok": False, "error": f"{cmd.name}: {exc}"}
+            except Exception as exc:  # noqa: BLE001 - a command never takes the loop down
+                log.exception("command %s failed", cmd.name)
+                cmd.reply = {"ok": False, "error": f"{cmd.name}: internal error: {exc}"}
             cmd.done.set()
 
     def _cmd_target(self, track: str, value: list, duration: float = 1.0) -> dict:
