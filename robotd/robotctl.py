@@ -11,10 +11,16 @@ DEFAULT_SOCKET = "/run/robotd/robotd.sock"
 
 
 def request(path: str, payload: dict, timeout: float = 10.0) -> dict:
+    """Send one request object, return the reply object."""
+    return request_raw(path, json.dumps(payload).encode() + b"\n", timeout)
+
+
+def request_raw(path: str, line: bytes, timeout: float = 10.0) -> dict:
+    """Send raw bytes (one line), return the reply object."""
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
         s.settimeout(timeout)
         s.connect(path)
-        s.sendall(json.dumps(payload).encode() + b"\n")
+        s.sendall(line)
         buf = b""
         while not buf.endswith(b"\n"):
             chunk = s.recv(65536)

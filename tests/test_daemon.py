@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from robotd.bus.mock import MockBus
 from robotd.model import load_robot
-from robotd.robotctl import request
+from robotd.robotctl import request, request_raw
 from tests.conftest import CONFIGS, ROOT
 
 RATE = 200.0
@@ -247,17 +247,7 @@ def _raw(rig: Rig, payload) -> dict:
 
 
 def _raw_bytes(rig: Rig, data: bytes) -> dict:
-    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
-        s.settimeout(10)
-        s.connect(str(rig.sock))
-        s.sendall(data)
-        buf = b""
-        while not buf.endswith(b"\n"):
-            chunk = s.recv(65536)
-            if not chunk:
-                break
-            buf += chunk
-    return json.loads(buf)
+    return request_raw(str(rig.sock), data)
 
 
 def _fuzz(rig: Rig) -> None:

@@ -7,11 +7,12 @@ import pinocchio as pin
 
 from robotd.model.robot import Contact
 from robotd.solver.kinematics import Kinematics
-from robotd.solver.tracks.base import Gains, Track
+from robotd.solver.tracks.base import Gains
+from robotd.solver.tracks.frame import FrameTrack
 from robotd.solver.trajectory import Sample
 
 
-class ContactTrack(Track):
+class ContactTrack(FrameTrack):
     """Strict (high-priority) row: 6D acceleration = feedback toward the fixed pose."""
 
     dim = 6
@@ -19,9 +20,9 @@ class ContactTrack(Track):
 
     def __init__(self, contact: Contact, reference: pin.SE3, gains: Gains):
         self.contact = contact
-        self.frame_id = contact.frame_id
         self.reference = reference
-        super().__init__(contact.name, None, priority="high", gains=gains, relative=False)
+        super().__init__(contact.name, contact.frame_id, None, priority="high", gains=gains,
+                         relative=False)
         self._still = Sample(reference, np.zeros(6), np.zeros(6))
         self._ref_p = reference.translation.copy()
         self._ref_r = reference.rotation.copy()
@@ -32,15 +33,6 @@ class ContactTrack(Track):
 
     def compute_value(self, kin: Kinematics) -> np.ndarray:
         return kin.placement(self.frame_id).homogeneous
-
-    def compute_jacobian(self, kin: Kinematics) -> np.ndarray:
-        return kin.frame(self.frame_id)[0]
-
-    def compute_rate(self, kin: Kinematics) -> np.ndarray:
-        return kin.frame(self.frame_id)[1]
-
-    def compute_drift(self, kin: Kinematics) -> np.ndarray:
-        return kin.frame(self.frame_id)[2]
 
     def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
         """The generic row, written out: this one runs twice per tick on every robot."""

@@ -12,32 +12,23 @@ import numpy as np
 import pinocchio as pin
 
 from robotd.solver.kinematics import Kinematics
-from robotd.solver.tracks.base import Track
+from robotd.solver.tracks.frame import FrameTrack
 from robotd.solver.trajectory import Sample
 
 _H = 1e-3  # s, step of the numerical derivative of the target
 
 
-class FrameOrientationTrack(Track):
+class FrameOrientationTrack(FrameTrack):
     dim = 3
+    rows = slice(3, 6)
     max_error = 0.5  # rad
 
     def __init__(self, name: str, frame_id: int, trajectory=None, **kw):
-        self.frame_id = frame_id
         self._held: dict[bool, Sample] = {}
-        super().__init__(name, trajectory, **kw)
+        super().__init__(name, frame_id, trajectory, **kw)
 
     def compute_value(self, kin: Kinematics) -> np.ndarray:
         return kin.placement(self.frame_id).rotation
-
-    def compute_jacobian(self, kin: Kinematics) -> np.ndarray:
-        return kin.frame(self.frame_id)[0][3:]
-
-    def compute_rate(self, kin: Kinematics) -> np.ndarray:
-        return kin.frame(self.frame_id)[1][3:]
-
-    def compute_drift(self, kin: Kinematics) -> np.ndarray:
-        return kin.frame(self.frame_id)[2][3:]
 
     def _rotation(self, t: float) -> np.ndarray:
         rot = pin.exp3(self.trajectory.sample(t).value)

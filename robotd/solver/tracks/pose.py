@@ -5,22 +5,21 @@ from __future__ import annotations
 import numpy as np
 
 from robotd.solver.kinematics import Kinematics
-from robotd.solver.tracks.base import Track
+from robotd.solver.tracks.frame import FrameTrack
 from robotd.solver.tracks.orientation import FrameOrientationTrack
 from robotd.solver.tracks.position import FramePositionTrack
 from robotd.solver.trajectory import Sample, Trajectory
 
 
-class FramePoseTrack(Track):
+class FramePoseTrack(FrameTrack):
     """Targets are 6-vectors [x, y, z, φx, φy, φz] (position; rotation vector, see orientation)."""
 
     dim = 6
 
     def __init__(self, name: str, frame_id: int, trajectory: Trajectory | None = None, **kw):
-        self.frame_id = frame_id
         self.position = FramePositionTrack(name, frame_id)
         self.orientation = FrameOrientationTrack(name, frame_id)
-        super().__init__(name, trajectory, **kw)
+        super().__init__(name, frame_id, trajectory, **kw)
         self._split()
 
     def _split(self) -> None:
@@ -44,15 +43,6 @@ class FramePoseTrack(Track):
 
     def compute_value(self, kin: Kinematics) -> np.ndarray:
         return kin.placement(self.frame_id).homogeneous
-
-    def compute_jacobian(self, kin: Kinematics) -> np.ndarray:
-        return kin.frame(self.frame_id)[0]
-
-    def compute_rate(self, kin: Kinematics) -> np.ndarray:
-        return kin.frame(self.frame_id)[1]
-
-    def compute_drift(self, kin: Kinematics) -> np.ndarray:
-        return kin.frame(self.frame_id)[2]
 
     def target(self, t: float) -> Sample:
         p, o = self.position.target(t), self.orientation.target(t)
