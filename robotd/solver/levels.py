@@ -28,16 +28,14 @@ def _cho_solve(c: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _min_eig_bound(c: np.ndarray, g: np.ndarray) -> float:
-    """An estimate of the smallest eigenvalue of g from its Cholesky factor: LAPACK's reciprocal
-    condition estimate times the norm (within a small factor of the truth). The cheap pivot test
-    comes first: λ_min ≤ min L_ii², so a small pivot already means ill-conditioned."""
+    """An estimate of the smallest eigenvalue of g from its Cholesky factor: LAPACK's estimate of
+    ‖g⁻¹‖₁ (dpocon with a unit norm gives 1 / that), so λ_min ≳ 1 / (m ‖g⁻¹‖₁). A tiny pivot
+    answers at once (λ_min ≤ L_ii²)."""
     pivot = float(np.min(np.diagonal(c)))
-    pivot2 = pivot * pivot
-    if pivot2 < 1e-12:
-        return pivot2
-    anorm = float(np.abs(g).sum(axis=0).max())
-    rcond, _ = lapack.dpocon(c, anorm, uplo="L")
-    return rcond * anorm / g.shape[0]
+    if pivot * pivot < 1e-12:
+        return pivot * pivot
+    rcond, _ = lapack.dpocon(c, 1.0, uplo="L")
+    return rcond / g.shape[0]
 
 
 def strict_level(a: np.ndarray, null: np.ndarray | None, jac: np.ndarray, rhs: np.ndarray,
