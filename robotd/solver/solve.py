@@ -99,7 +99,6 @@ class Workspace:
         self.upper = np.array([j.upper for j in robot.joints])
         self.vmax = np.array([j.max_velocity for j in robot.joints])
         self.names = [j.name for j in robot.joints]
-        self.eye = np.eye(self.nv)
         self.zero_v = np.zeros(self.nv)
 
 

@@ -13,32 +13,31 @@ from robotd.errors import UserError
 from robotd.model.robot import Robot
 
 
-def parse_window(text: str, flag: str) -> tuple[list[float], Window]:
-    """'ID:START[:DURATION]' or 'START:DURATION' numbers, for fault flags."""
+def parse_window(text: str, flag: str) -> list[float]:
+    """The numbers of 'ID:START[:DURATION]' or 'START:DURATION', for fault flags."""
     try:
-        parts = [float(x) for x in text.split(":")]
+        return [float(x) for x in text.split(":")]
     except ValueError:
         raise UserError(f"{flag}: not numbers (got {text!r}, expected e.g. 7:2.0:1.5)") from None
-    return parts, Window(0.0)
 
 
 def faults_from_args(args, robot: Robot) -> Faults:
     faults = Faults(corrupt_fraction=args.corrupt, delay=args.delay)
     ids = {j.id for j in robot.joints}
     for text in args.silent:
-        parts, _ = parse_window(text, "--silent")
+        parts = parse_window(text, "--silent")
         if len(parts) not in (2, 3) or int(parts[0]) not in ids:
             raise UserError(f"--silent: expected ID:START[:DURATION] with a configured id "
                             f"(got {text!r})")
         faults.silent.setdefault(int(parts[0]), []).append(
             Window(parts[1], parts[2] if len(parts) == 3 else float("inf")))
     for text in args.overload:
-        parts, _ = parse_window(text, "--overload")
+        parts = parse_window(text, "--overload")
         if len(parts) != 2 or int(parts[0]) not in ids:
             raise UserError(f"--overload: expected ID:TIME with a configured id (got {text!r})")
         faults.overload[int(parts[0])] = parts[1]
     for text in args.vanish:
-        parts, _ = parse_window(text, "--vanish")
+        parts = parse_window(text, "--vanish")
         if len(parts) != 2:
             raise UserError(f"--vanish: expected START:DURATION (got {text!r})")
         faults.vanish.append(Window(parts[0], parts[1]))
