@@ -233,7 +233,8 @@ def test_socket_rejects_bad_input_and_the_loop_keeps_running(rig_factory):
     for payload in bad:
         reply = rig.ctl(**payload) if isinstance(payload, dict) else _raw(rig, payload)
         assert reply["ok"] is False and reply["error"], payload
-    for line in (b"not json\n", b"{\"cmd\": \n", b"\xff\xfe\n", b"x" * 70000 + b"\n"):
+    for line in (b"not json\n", b"{\"cmd\": \n", b"\xff\xfe\n", b"x" * 70000 + b"\n", b"\n",
+                 b"   \n"):
         reply = _raw_bytes(rig, line)
         assert reply["ok"] is False
     _fuzz(rig)
@@ -251,7 +252,8 @@ def _raw_bytes(rig: Rig, data: bytes) -> dict:
 
 
 def _fuzz(rig: Rig) -> None:
-    @settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
+    @settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck),
+              derandomize=True)  # the same inputs in every CI run of this process-level test
     @given(st.one_of(st.binary(min_size=1, max_size=200).filter(lambda b: b"\n" not in b),
                      st.dictionaries(st.sampled_from(["cmd", "track", "value", "id", "file",
                                                       "action", "on", "duration", "x"]),

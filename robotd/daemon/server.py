@@ -129,8 +129,7 @@ class ControlServer:
                 buf += chunk
                 while b"\n" in buf:
                     line, buf = buf.split(b"\n", 1)
-                    if line.strip():
-                        conn.sendall(self._answer(line) + b"\n")
+                    conn.sendall(self._answer(line) + b"\n")  # every line gets a reply
                 if len(buf) > MAX_REQUEST:
                     conn.sendall(json.dumps({"ok": False, "error": f"request longer than "
                                              f"{MAX_REQUEST} bytes"}).encode() + b"\n")
