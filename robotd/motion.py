@@ -21,10 +21,6 @@ class Tick:
     solution: Solution
     clamped: np.ndarray  # joints the clamp acted on
 
-    @property
-    def goals(self) -> np.ndarray:
-        return self.q  # indexed by the caller with the joints' idx_q
-
 
 def default_tracks(robot: Robot, tracks: list[Track]) -> list[Track]:
     """The balance tracks METHOD.md calls for, unless the choreography has its own: the horizontal

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import types
 import typing
-from dataclasses import MISSING, dataclass
+from dataclasses import MISSING
 from typing import Any, Literal, get_args, get_origin
 
 from robotd.yamlio import KeyPath, Source
@@ -37,18 +38,9 @@ def spec(default: Any = MISSING, *, doc: str, unit: str = "", ge: float | None =
     return dataclasses.field(default=default, metadata=meta)
 
 
-@dataclass(frozen=True)
-class _Ctx:
-    src: Source
-
-
-_HINTS: dict[type, dict[str, Any]] = {}
-
-
+@functools.cache
 def _hints(cls: type) -> dict[str, Any]:
-    if cls not in _HINTS:
-        _HINTS[cls] = typing.get_type_hints(cls)
-    return _HINTS[cls]
+    return typing.get_type_hints(cls)
 
 
 def describe(tp: Any) -> str:

@@ -129,9 +129,19 @@ class DynamixelBus(Bus):
         if not self.uniform:
             log.info("servo models with different tables on one bus (%s): bulk reads",
                      ", ".join(sorted(models)))
+        js = self.joints  # the rad → ticks conversion of every joint, as arrays
+        self._conv = {
+            "centre": np.array([j.servo.center_ticks for j in js], dtype=float),
+            "direction": np.array([j.direction for j in js], dtype=float),
+            "offset": np.array([j.offset for j in js]),
+            "per_rad": np.array([j.servo.ticks_per_rad for j in js]),
+            "tmin": np.array([j.servo.position_min_ticks for j in js]),
+            "tmax": np.array([j.servo.position_max_ticks for j in js]),
+            "lower": np.array([j.lower for j in js]) - 1e-9,
+            "upper": np.array([j.upper for j in js]) + 1e-9}
+        self._goals: sdk.GroupSyncWrite | None = None  # one Sync Write group per open port
         self._pending: str | None = None
         self._extended = False
-        self.wire_bytes = 0  # bytes written by the last write_goals + request_present
 
     # --- open / close -------------------------------------------------------------------------
     def open(self) -> None:
@@ -147,6 +157,11 @@ class DynamixelBus(Bus):
                 self._port_arg, latency if latency is not None else self.expected_latency)
         if not self.port.setBaudRate(self.baudrate):
             raise BusError(f"cannot set {self.baudrate} bit/s on {self.port.getPortName()}")
+        if self.uniform and self.joints:
+            item = self.model.item("goal_position")
+            self._goals = sdk.GroupSyncWrite(self.port, self.ph, item.address, item.size)
+            for j in self.joints:
+                self._goals.addParam(j.id, [0] * item.size)
 
     def close(self) -> None:
         if self.port is not None and self.port.is_open:
@@ -384,22 +399,6 @@ class DynamixelBus(Bus):
         raw = np.rint(c["centre"] + c["direction"] * (angles - c["offset"]) * c["per_rad"])
         return np.clip(raw, c["tmin"], c["tmax"]).astype(np.int64)
 
-    @property
-    def _conv(self) -> dict[str, np.ndarray]:
-        conv = getattr(self, "_conv_cache", None)
-        if conv is None:
-            js = self.joints
-            conv = self._conv_cache = {
-                "centre": np.array([j.servo.center_ticks for j in js], dtype=float),
-                "direction": np.array([j.direction for j in js], dtype=float),
-                "offset": np.array([j.offset for j in js]),
-                "per_rad": np.array([j.servo.ticks_per_rad for j in js]),
-                "tmin": np.array([j.servo.position_min_ticks for j in js]),
-                "tmax": np.array([j.servo.position_max_ticks for j in js]),
-                "lower": np.array([j.lower for j in js]) - 1e-9,
-                "upper": np.array([j.upper for j in js]) + 1e-9}
-        return conv
-
     def write_goals(self, angles: np.ndarray) -> None:
         """One Sync Write of every goal. Refuses (ValueError) anything non-finite or outside the
         configured ranges: nothing like that ever reaches a servo."""
@@ -417,24 +416,13 @@ class DynamixelBus(Bus):
             for j, t in zip(self.joints, ticks.tolist(), strict=True):
                 self._write(j.id, "goal_position", t)
             return
-        group = self._goal_group
+        group = self._goals
         size = group.data_length
         for j, t in zip(self.joints, ticks.tolist(), strict=True):
             group.changeParam(j.id, list(t.to_bytes(size, "little")))
         result = self._io(group.txPacket)
         if result != _OK:
             raise BusError(f"sync write of goals: {self.ph.getTxRxResult(result)}")
-
-    @property
-    def _goal_group(self) -> sdk.GroupSyncWrite:
-        """One GroupSyncWrite for the goals, kept for the port's lifetime."""
-        group = getattr(self, "_group", None)
-        if group is None or group.port is not self.port:
-            item = self.model.item("goal_position")
-            group = self._group = sdk.GroupSyncWrite(self.port, self.ph, item.address, item.size)
-            for j in self.joints:
-                group.addParam(j.id, [0] * item.size)
-        return group
 
     def torque(self, on: bool, ids: list[int] | None = None) -> None:
         for dxl_id in ids or self.ids:

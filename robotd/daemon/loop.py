@@ -99,7 +99,6 @@ class Daemon:
         self._ready_sent = False
         self._last_watchdog = 0.0
         self._last_status = 0.0
-        self._running_since: float | None = None
         self._tick_index = 0
         self._snapshot: dict = {"state": self.state}
         self._status_lock = threading.Lock()
@@ -155,7 +154,6 @@ class Daemon:
     def _start_motion(self) -> None:
         self.motion = Motion(self.robot, self.choreography, self.params)
         self.state = "running"
-        self._running_since = time.monotonic()
         gc.collect()
         gc.freeze()  # start-up objects never scanned again
         if not self._ready_sent:

@@ -19,6 +19,7 @@ import threading
 from pathlib import Path
 
 from robotd.daemon.loop import Daemon
+from robotd.errors import UserError
 
 log = logging.getLogger("robotd.socket")
 
@@ -81,7 +82,6 @@ class ControlServer:
             try:
                 probe.connect(str(self.path))
                 probe.close()
-                from robotd.errors import UserError
                 raise UserError(f"{self.path}: another robotd answers on this socket")
             except (ConnectionRefusedError, FileNotFoundError):
                 self.path.unlink(missing_ok=True)

@@ -97,12 +97,6 @@ def support_polygon(corners: list[np.ndarray]) -> np.ndarray:
     return convex_hull(np.vstack(corners)[:, :2]) if corners else np.zeros((0, 2))
 
 
-def zmp_of(wrench: np.ndarray, z0: float = 0.0) -> np.ndarray:
-    f, n = wrench[:3], wrench[3:]
-    fz = f[2] if abs(f[2]) > 1e-9 else 1e-9
-    return np.array([(-n[1] + z0 * f[0]) / fz, (n[0] + z0 * f[1]) / fz])
-
-
 def check(wrench: np.ndarray, polygon: np.ndarray, mu: float, com: np.ndarray,
           vcom: np.ndarray, capture_margin: float, z0: float = 0.0,
           check_capture: bool = True) -> Check:
