@@ -3,6 +3,8 @@ recomputed independently, feet drift, hand errors, ranges, the value of the corr
 
 from __future__ import annotations
 
+import importlib
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -184,3 +186,68 @@ def test_solve_is_a_pure_function(robots):
     solve(motion.ws, State(0.0, r.q0, np.ones(r.model.nv)), motion.tracks, contacts, motion.params)
     again = solve(motion.ws, state, motion.tracks, contacts, motion.params).a
     assert np.array_equal(first, again)
+
+
+_solve_mod = importlib.import_module("robotd.solver.solve")
+
+
+@pytest.mark.parametrize("robot,choreo", [("human34", "human34_reach"), ("op3", "op3_reach"),
+                                          ("op3", "op3_unreachable")])
+def test_stacked_levels_equal_the_levels_one_by_one(robots, robot, choreo):
+    """The one-Cholesky solve of all levels is the prioritised solve, not an approximation:
+    against strict → tracks → posture solved in turn, at every tick of whole motions (with the
+    joint-range rows those motions activate)."""
+    r = robots[robot]
+    motion = Motion(r, load_choreography(CHOREO / f"{choreo}.yaml", r), SolverParams.from_robot(r))
+    ws, params, contacts = motion.ws, motion.params, list(motion.contacts.values())
+    fast = with_limits = 0
+    for i in range(300):
+        q, v, t = motion.q, motion.v, motion.t
+        kin = ws.kin.update(q, v)
+        rows = _solve_mod._rows(ws, kin, t, motion.tracks, contacts, {})
+        _, _, scale = _solve_mod.joint_box(ws, q, v, params)
+        start = -params.nullspace_damping * scale * scale * v
+        limits = {j: 0.1 * j for j in range(0, len(ws.idx_v), 7)} if i % 2 else {}
+        strict_jac = [rows.strict_jac] + ([ws.eye_rows[list(limits)]] if limits else [])
+        strict_rhs = [rows.strict_rhs] + ([np.array(list(limits.values()))] if limits else [])
+        ref = _solve_mod._levels_one_by_one(ws, rows, strict_jac, strict_rhs, start, scale,
+                                            params)
+        jac = np.concatenate(strict_jac + [rows.low_jac, rows.post_jac])
+        rhs = np.concatenate(strict_rhs + [rows.low_rhs, rows.post_rhs])
+        got = _solve_mod.stacked_levels(start, jac, rhs, scale, [len(x) for x in strict_rhs],
+                                        len(rows.low_rhs),
+                                        len(rows.post_rhs), params.sr_k0, params.sr_w0)
+        if got is not None:
+            fast += 1
+            with_limits += bool(limits)
+            assert np.abs(got[0] - ref[0]).max() < 1e-7 * max(1.0, np.abs(ref[0]).max())
+            assert got[1] == pytest.approx(ref[1], rel=1e-6, abs=1e-15)
+            assert got[2] == pytest.approx(ref[2], rel=1e-6)
+        motion.step()
+    assert fast > 150 and with_limits > 40, (fast, with_limits)  # the rest fell back
+
+
+def test_support_polygon_is_the_hull_of_the_sole_corners_every_tick(robots):
+    """The cached hull indices never give a polygon other than the hull itself, while the feet
+    move (here: the base and legs at random poses) or contacts change."""
+    r = robots["op3"]
+    ws = _solve_mod.Workspace(r)
+    data = r.model.createData()
+    rng = np.random.default_rng(3)
+    q = r.q0.copy()
+    for i in range(200):
+        if i % 20 == 0:
+            q = pin.integrate(r.model, r.q0, rng.normal(0, 0.3, r.model.nv))
+        q = pin.integrate(r.model, q, rng.normal(0, 0.002, r.model.nv))
+        pin.framesForwardKinematics(r.model, data, q)
+        contacts = r.contacts if i % 50 < 40 else r.contacts[:1]
+        got = ws.hull.polygon(data, contacts)
+        want = convex_hull(np.vstack([sole_corners(data, c) for c in contacts])[:, :2])
+        assert got.shape == want.shape and np.allclose(np.roll(got, 0, 0), want, atol=1e-12) \
+            or _same_cycle(got, want)
+
+
+def _same_cycle(a, b):
+    if a.shape != b.shape:
+        return False
+    return any(np.allclose(np.roll(a, k, axis=0), b, atol=1e-12) for k in range(len(a)))

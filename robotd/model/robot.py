@@ -42,10 +42,13 @@ class Contact:
     mu: float
     active: bool
     corners: np.ndarray = field(init=False, repr=False)  # K×3 in the contact frame (z = 0)
+    corners_h: np.ndarray = field(init=False, repr=False)  # 4×K homogeneous, for oMf @ corners
 
     def __post_init__(self) -> None:
-        corners = np.column_stack([self.polygon, np.zeros(len(self.polygon))])
+        k = len(self.polygon)
+        corners = np.column_stack([self.polygon, np.zeros(k)])
         object.__setattr__(self, "corners", corners)
+        object.__setattr__(self, "corners_h", np.vstack([corners.T, np.ones((1, k))]))
 
 
 @dataclass

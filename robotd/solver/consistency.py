@@ -97,6 +97,48 @@ def support_polygon(corners: list[np.ndarray]) -> np.ndarray:
     return convex_hull(np.vstack(corners)[:, :2]) if corners else np.zeros((0, 2))
 
 
+class HullCache:
+    """The support polygon (convex hull of the active contacts' sole corners, world xy),
+    recomputed every tick from the frames.
+
+    The hull's vertex indices from the last tick are kept while they still describe the hull:
+    every corner on the inner side of every edge (which also makes the polygon convex and
+    counter-clockwise). Only when a foot moved enough to change which corners are extreme, or
+    the contacts changed, is the hull built again."""
+
+    def __init__(self) -> None:
+        self._key: tuple | None = None
+        self._idx = np.zeros(0, dtype=int)
+        self._next = np.zeros(0, dtype=int)
+
+    def polygon(self, data, contacts: list) -> np.ndarray:
+        if not contacts:
+            return np.zeros((0, 2))
+        pts = np.concatenate([data.oMf[c.frame_id].homogeneous[:2] @ c.corners_h
+                              for c in contacts], axis=1).T
+        key = tuple(c.name for c in contacts)
+        if key == self._key and self._still_hull(pts):
+            return pts[self._idx]
+        hull = convex_hull(pts)
+        lookup = {tuple(p): i for i, p in enumerate(pts.tolist())}
+        self._idx = np.array([lookup[tuple(p)] for p in hull.tolist()], dtype=int)
+        self._next = np.roll(np.arange(len(self._idx)), -1)
+        self._key = key
+        return hull
+
+    def _still_hull(self, pts: np.ndarray) -> bool:
+        if len(self._idx) < 3:
+            return False
+        corners = pts[self._idx]
+        edge = corners[self._next] - corners
+        normal = edge @ _ROT90  # inward (left) normals of a CCW polygon, |edge| long
+        side = normal @ pts.T - (normal * corners).sum(axis=1)[:, None]
+        return bool(side.min() >= -1e-12 * max(float(np.abs(edge).max()), 1e-9))
+
+
+_ROT90 = np.array([[0.0, 1.0], [-1.0, 0.0]])  # (x, y) @ _ROT90 = (−y, x)
+
+
 def check(wrench: np.ndarray, polygon: np.ndarray, mu: float, com: np.ndarray,
           vcom: np.ndarray, capture_margin: float, z0: float = 0.0,
           check_capture: bool = True) -> Check:

@@ -4,7 +4,9 @@ well conditioned (the common case, ~10× cheaper than an SVD here) and by the SV
 Level with rows J θ̈ = r in the null space N of the levels above (a the solution so far), in the
 scaled variables x with θ̈ = a + D x (D = diag(scale): joints near a range bound cost more, so the
 minimum-norm solution moves them less, continuously):
-S = J D N, d = r − J a, a ← a + D Sᵀ (S Sᵀ + k E)⁻¹ d, N ← N − Sᵀ (S Sᵀ + k E)⁻¹ S.
+S = J D N, d = r − J a, G = S Sᵀ (+ k E), a ← a + D Sᵀ G⁻¹ d, N ← N − Sᵀ G⁻¹ S.
+With the Cholesky factor G = L Lᵀ and W = L⁻¹ S, e = L⁻¹ d these read a ← a + D Wᵀ e,
+N ← N − Wᵀ W, and ‖L⁻¹‖_F² ≥ ‖G⁻¹‖₂ gives a cheap, safe lower bound on G's smallest eigenvalue.
 Strict levels have k = 0 and damp only singular values below DAMP_EPS (linalg.damped_inverse);
 best-effort levels use the SR-inverse's k (linalg.sr_weights).
 """
@@ -16,26 +18,25 @@ from scipy.linalg import lapack
 
 from robotd.solver.linalg import DAMP_EPS, RANK_TOL, damped_inverse, sr_weights
 
-
-def _cholesky(g: np.ndarray) -> np.ndarray | None:
-    c, info = lapack.dpotrf(g, lower=1, clean=0)
-    return c if info == 0 else None
-
-
-def _cho_solve(c: np.ndarray, b: np.ndarray) -> np.ndarray:
-    x, _ = lapack.dpotrs(c, b, lower=1)
-    return x
+_dpotrf, _dtrtri = lapack.dpotrf, lapack.dtrtri
+_STRICT_EIG = 4.0 * DAMP_EPS**2  # below this, strict rows are damped (SVD path)
+_WELL_EIG = 1e-10  # best-effort: the undamped projector is used above this
 
 
-def _min_eig_bound(c: np.ndarray, g: np.ndarray) -> float:
-    """An estimate of the smallest eigenvalue of g from its Cholesky factor: LAPACK's estimate of
-    ‖g⁻¹‖₁ (dpocon with a unit norm gives 1 / that), so λ_min ≳ 1 / (m ‖g⁻¹‖₁). A tiny pivot
-    answers at once (λ_min ≤ L_ii²)."""
-    pivot = float(np.min(np.diagonal(c)))
-    if pivot * pivot < 1e-12:
-        return pivot * pivot
-    rcond, _ = lapack.dpocon(c, 1.0, uplo="L")
-    return rcond / g.shape[0]
+def _inverse_factor(g: np.ndarray) -> tuple[np.ndarray | None, float, float]:
+    """(L⁻¹, lower bound of λ_min(g), det(L) = sqrt(det g)) for g = L Lᵀ; L⁻¹ None when g is not
+    numerically positive definite."""
+    c, info = _dpotrf(g, lower=1, clean=1)
+    if info:
+        return None, 0.0, 0.0
+    diag = c.diagonal()
+    if diag.min() < 1e-150:
+        return None, 0.0, 0.0
+    li, info = _dtrtri(c, lower=1)
+    if info:
+        return None, 0.0, 0.0
+    flat = li.ravel()
+    return li, 1.0 / float(flat @ flat), float(diag.prod())
 
 
 def strict_level(a: np.ndarray, null: np.ndarray | None, jac: np.ndarray, rhs: np.ndarray,
@@ -43,19 +44,16 @@ def strict_level(a: np.ndarray, null: np.ndarray | None, jac: np.ndarray, rhs: n
     """Exact in the null space (small singular values damped; `null` None: no level above).
     Returns (a, N, rank)."""
     m, n = jac.shape
+    s_mat = jac * scale if null is None else (jac * scale) @ null
     if null is None:
         null = np.eye(n)
-        s_mat = jac * scale
-    else:
-        s_mat = (jac * scale) @ null
     if m == 0:
         return a, null, 0
     d = rhs - jac @ a
-    g = s_mat @ s_mat.T
-    c = _cholesky(g)
-    if c is not None and _min_eig_bound(c, g) > 4.0 * DAMP_EPS**2:
-        x = _cho_solve(c, np.column_stack([d[:, None], s_mat]))
-        return a + scale * (s_mat.T @ x[:, 0]), null - s_mat.T @ x[:, 1:], m
+    li, lam, _ = _inverse_factor(s_mat @ s_mat.T)
+    if li is not None and lam > _STRICT_EIG:
+        w = li @ s_mat
+        return a + scale * ((li @ d) @ w), null - w.T @ w, m
     u, sv, vt = np.linalg.svd(s_mat, full_matrices=False)
     inv = damped_inverse(sv)
     keep = sv > RANK_TOL * max(float(sv[0]), 1e-12)
@@ -76,12 +74,15 @@ def best_effort_level(a: np.ndarray, null: np.ndarray, jac: np.ndarray, rhs: np.
     s_mat = (jac * scale) @ null
     d = rhs - jac @ a
     g = s_mat @ s_mat.T
-    c0 = _cholesky(g) if m <= n else None
-    w = float(np.prod(np.diag(c0))) if c0 is not None else 0.0  # sqrt(det(S Sᵀ))
+    li, lam, w = _inverse_factor(g) if m <= n else (None, 0.0, 0.0)
     k = k0 * (1.0 - w / w0) ** 2 if w < w0 else 0.0
-    well = c0 is not None and _min_eig_bound(c0, g) > 1e-10
-    c = _cholesky(g + k * np.eye(m)) if k > 0 else (c0 if well else None)
-    if c is None or (need_null and not well):
+    well = li is not None and lam > _WELL_EIG
+    if k > 0:
+        g.flat[:: m + 1] += k
+        lk, _, _ = _inverse_factor(g)
+    else:
+        lk = li if well else None
+    if lk is None or (need_null and not well):
         u, sv, vt = np.linalg.svd(s_mat, full_matrices=False)
         inv, k, w = sr_weights(sv, s_mat.shape, k0, w0)
         a = a + scale * (vt.T @ (inv * (u.T @ d)))
@@ -90,7 +91,85 @@ def best_effort_level(a: np.ndarray, null: np.ndarray, jac: np.ndarray, rhs: np.
         keep = sv > RANK_TOL * max(float(sv[0]), 1e-12)
         v_r = vt[keep]
         return a, null - v_r.T @ v_r, k, w
-    a = a + scale * (s_mat.T @ _cho_solve(c, d[:, None])[:, 0])
+    wk = lk @ s_mat
+    a = a + scale * ((lk @ d) @ wk)
     if not need_null:
         return a, None, k, w
-    return a, null - s_mat.T @ _cho_solve(c0, s_mat), k, w
+    w_u = wk if lk is li else li @ s_mat
+    return a, null - w_u.T @ w_u, k, w
+
+
+_dpotrs, _dtrtrs = lapack.dpotrs, lapack.dtrtrs
+
+
+def stacked_levels(offset: np.ndarray, jac: np.ndarray, rhs: np.ndarray, scale: np.ndarray,
+                   strict: list[int], m_low: int, m_post: int, k0: float, w0: float
+                   ) -> tuple[np.ndarray, float, float] | None:
+    """All levels in one Cholesky factorisation, when that is exact; None otherwise (the
+    caller then runs the levels one by one).
+
+    Rows stacked in priority order, S = [S₁; S₂; S₃] (strict, tracks, posture; `strict` gives the
+    sizes of the strict levels, each strict in the null space of those before) in the scaled
+    variables, G = S Sᵀ + blockdiag(0, 0, k E). The block Cholesky factor L of G is Gram–Schmidt
+    on the rows in that order: W = L⁻¹ S has orthonormal rows for S₁ and S₂, the rows of block i
+    spanning S_i's part orthogonal to the blocks above, and L⁻¹ d removes from d_i what those
+    blocks already achieve. So θ̈ = offset + D Sᵀ G⁻¹ d is exactly the prioritised solution of
+    `strict_level`, `best_effort_level`, `best_effort_level` in turn, provided
+
+    - every strict level is well conditioned in the null space of those before (no singular
+      value damped): its diagonal block of L is the factor of exactly that Gram matrix,
+    - the track level is well conditioned (its SR damping k > 0 is allowed: see below),
+    - the posture level is rank deficient in what is left (more rows than free directions),
+      so its SR damping is k0 exactly, as `sr_weights` gives with w = 0.
+
+    A damped track level (w < w0, k = k0 (1 − w/w0)²) keeps the undamped projector for the
+    posture level, as `best_effort_level` does; its damped solution is the undamped one for the
+    track residual r₂ = d₂ − S₂ x₁ replaced by G₂₂ (G₂₂ + k E)⁻¹ r₂ (G₂₂ = L₂₂ L₂₂ᵀ, the track
+    Gram matrix in the null space of the strict rows), i.e. d₂ ← d₂ − k (G₂₂ + k E)⁻¹ r₂.
+
+    Returns (θ̈, SR damping k and manipulability w of the track level)."""
+    n = jac.shape[1]
+    m_strict = sum(strict)
+    m = m_strict + m_low + m_post
+    if m == 0 or (m_post and m <= n):
+        return None
+    s_mat = jac * scale
+    d = rhs - jac @ offset
+    g = s_mat @ s_mat.T
+    if m_post:
+        start = m_strict + m_low
+        g.flat[start * (m + 1)::m + 1] += k0
+    c, info = _dpotrf(g, lower=1, clean=1)
+    if info:
+        return None
+    diag = c.diagonal()
+    if diag.min() < 1e-150:
+        return None
+    blocks, lo = [], 0
+    for size in strict:
+        blocks.append((lo, lo + size, _STRICT_EIG))
+        lo += size
+    blocks.append((m_strict, m_strict + m_low, _WELL_EIG))
+    for lo, hi, floor in blocks:
+        if hi > lo:
+            li, info = _dtrtri(c[lo:hi, lo:hi], lower=1)
+            flat = li.ravel()
+            if info or 1.0 / float(flat @ flat) <= floor:
+                return None
+    lo, hi = m_strict, m_strict + m_low
+    w = float(diag[lo:hi].prod()) if m_low else 1.0
+    k = k0 * (1.0 - w / w0) ** 2 if w < w0 else 0.0
+    if k > 0:
+        e, info = _dtrtrs(c, d, lower=1)
+        l22 = c[lo:hi, lo:hi]
+        g22 = l22 @ l22.T
+        g22.flat[:: m_low + 1] += k
+        c22, info22 = _dpotrf(g22, lower=1, clean=1)
+        if info or info22:
+            return None
+        z, _ = _dpotrs(c22, l22 @ e[lo:hi], lower=1)
+        d[lo:hi] -= k * z
+    y, info = _dpotrs(c, d, lower=1)
+    if info:
+        return None
+    return offset + scale * (y @ s_mat), k, w

@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from robotd.model.robot import Robot, sole_corners
-from robotd.solver.consistency import Check, admissible_wrench, check, support_polygon
+from robotd.model.robot import Robot
+from robotd.solver.consistency import Check, HullCache, admissible_wrench, check
 from robotd.solver.kinematics import Kinematics
-from robotd.solver.levels import best_effort_level, strict_level
+from robotd.solver.levels import best_effort_level, stacked_levels, strict_level
 from robotd.solver.tracks.base import Track
 from robotd.solver.tracks.contact import ContactTrack
 
@@ -83,7 +83,7 @@ class Solution:
 
 
 class Workspace:
-    """Scratch buffers for one robot (Pinocchio data, index arrays)."""
+    """Scratch buffers for one robot (Pinocchio data, index arrays, constants of the joint box)."""
 
     def __init__(self, robot: Robot):
         self.robot = robot
@@ -100,132 +100,140 @@ class Workspace:
         self.vmax = np.array([j.max_velocity for j in robot.joints])
         self.names = [j.name for j in robot.joints]
         self.zero_v = np.zeros(self.nv)
+        self.ones_v = np.ones(self.nv)
+        self.ones_v.flags.writeable = False
+        n = len(self.idx_q)
+        # Both bounds of every joint at once: distance sign · (bound − q) for [upper; lower].
+        self.idx_q2 = np.concatenate([self.idx_q, self.idx_q])
+        self.idx_v2 = np.concatenate([self.idx_v, self.idx_v])
+        self.bound2 = np.concatenate([self.upper, self.lower])
+        self.sign2 = np.concatenate([np.ones(n), -np.ones(n)])
+        self.vmax2 = np.concatenate([self.vmax, self.vmax])
+        self.eye_rows = np.eye(self.nv)[self.idx_v]  # row i: θ̈ of joint i
+        self.hull = HullCache()
+        self._weights: dict[tuple, np.ndarray | None] = {}
+
+    def row_weights(self, spec: list[tuple[float, int]]) -> np.ndarray | None:
+        """Per-row weights of a level from (weight, rows) per track; None when all are 1."""
+        key = tuple(spec)
+        if key not in self._weights:
+            w = np.repeat([s[0] for s in spec], [s[1] for s in spec]).astype(float)
+            self._weights[key] = None if np.all(w == 1.0) else w
+        return self._weights[key]
 
 
-@dataclass
-class _Level:
-    jac: np.ndarray
-    rhs: np.ndarray
+def joint_box(ws: Workspace, q: np.ndarray, v: np.ndarray, params: SolverParams
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-joint interval [lo, hi] of θ̈ that keeps each joint inside what it can do, and the
+    column scaling of the solve (θ̈ = D x).
 
-
-def _stack(rows: list[tuple[np.ndarray, np.ndarray, float]], nv: int) -> _Level:
-    if not rows:
-        return _Level(np.zeros((0, nv)), np.zeros(0))
-    return _Level(np.vstack([r[0] for r in rows]), np.concatenate([r[1] for r in rows]))
-
-
-def _braking_speed(d: np.ndarray, brake: float, dt: float) -> np.ndarray:
-    """Largest speed v' toward a bound d away that still lets the joint stop at the bound with
-    deceleration `brake`, counting the distance covered during the tick itself:
-    v'² = 2 brake (d − v' dt)."""
-    bdt = brake * dt
-    return np.sqrt(bdt * bdt + 2.0 * brake * d) - bdt
-
-
-def joint_acceleration_bounds(ws: Workspace, q: np.ndarray, v: np.ndarray,
-                              params: SolverParams) -> tuple[np.ndarray, np.ndarray]:
-    """Per-joint interval [lo, hi] of θ̈ that keeps each joint inside what it can do:
-
+    The interval:
     - its velocity next tick stays within what still lets it stop at its range bound braking at
-      `brake_acceleration` (counting the tick's own travel, so it never passes the bound) — the
-      ranges are parameters of the solve, not only a clamp afterwards;
+      `brake_acceleration`, counting the tick's own travel (v'² = 2 b (d − v' dt)), so it never
+      passes the bound: the ranges are parameters of the solve, not only a clamp afterwards;
     - within its speed limit `max_velocity` (default: the servo's no-load speed);
     - |θ̈| ≤ `max_acceleration`.
-    When these cannot all hold (already too fast near a bound), the acceleration limit wins."""
-    dt, amax = params.dt, params.max_acceleration
-    qj, vj = q[ws.idx_q], v[ws.idx_v]
-    up = np.maximum(ws.upper - qj, 0.0)
-    down = np.maximum(qj - ws.lower, 0.0)
-    v_up = np.minimum(ws.vmax, _braking_speed(up, params.brake_acceleration, dt))
-    v_down = np.minimum(ws.vmax, _braking_speed(down, params.brake_acceleration, dt))
-    hi = np.minimum((v_up - vj) / dt, amax)
-    lo = np.maximum((-v_down - vj) / dt, -amax)
-    return np.minimum(lo, hi), np.maximum(lo, hi)
+    When these cannot all hold (already too fast near a bound), the acceleration limit wins.
 
-
-def joint_scale(ws: Workspace, q: np.ndarray, params: SolverParams) -> np.ndarray:
-    """Column scaling of the solve (θ̈ = D x): 1 for the base and for joints away from their
-    bounds, falling smoothly to `limit_scale_min` over the last `limit_zone` rad before a bound.
-    The minimum-norm solutions then move a joint less the nearer it is to its bound, so reaching
-    a bound is gradual instead of a switch (Chan & Dubey's joint-limit weighting)."""
-    scale = np.ones(ws.nv)
-    qj = q[ws.idx_q]
-    dist = np.minimum(ws.upper - qj, qj - ws.lower)
+    The scaling: 1 for the base and for joints away from their bounds, falling smoothly to
+    `limit_scale_min` over the last `limit_zone` rad before a bound. The minimum-norm solutions
+    then move a joint less the nearer it is to its bound, so reaching a bound is gradual instead
+    of a switch (Chan & Dubey's joint-limit weighting)."""
+    dt, amax, brake = params.dt, params.max_acceleration, params.brake_acceleration
+    n = len(ws.idx_q)
+    dist = ws.sign2 * (ws.bound2 - q[ws.idx_q2])  # [to upper; to lower], negative when past
+    np.maximum(dist, 0.0, out=dist)
+    bdt = brake * dt
+    v_lim = np.sqrt(2.0 * brake * dist + bdt * bdt) - bdt
+    np.minimum(v_lim, ws.vmax2, out=v_lim)
+    acc = (ws.sign2 * v_lim - v[ws.idx_v2]) / dt  # [hi; lo] before the acceleration limit
+    hi = np.minimum(acc[:n], amax)
+    lo = np.maximum(acc[n:], -amax)
+    lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
+    near = np.minimum(dist[:n], dist[n:])
     zone = np.minimum(params.limit_zone, 0.25 * (ws.upper - ws.lower))
-    s = np.clip(dist / zone, 0.0, 1.0)
-    scale[ws.idx_v] = params.limit_scale_min + (1.0 - params.limit_scale_min) * s * s * (3 - 2 * s)
-    return scale
-
-
-def _limit_rows(ws: Workspace, a: np.ndarray, bounds: tuple[np.ndarray, np.ndarray],
-                active: dict[int, tuple[np.ndarray, np.ndarray, float]]) -> bool:
-    """Add a strict row θ̈_j = bound for each joint whose θ̈_j leaves its interval (an active set
-    over the box of `joint_acceleration_bounds`). True when rows were added."""
-    lo, hi = bounds
-    aj = a[ws.idx_v]
-    added = False
-    for i in np.flatnonzero((aj < lo - 1e-9) | (aj > hi + 1e-9)):
-        if i in active:
-            continue
-        row = np.zeros(ws.nv)
-        row[ws.idx_v[i]] = 1.0
-        active[int(i)] = (row[None, :], np.array([hi[i] if aj[i] > hi[i] else lo[i]]), 0.0)
-        added = True
-    return added
+    s = near / zone
+    if s.min(initial=1.0) >= 1.0:
+        return lo, hi, ws.ones_v
+    np.clip(s, 0.0, 1.0, out=s)
+    scale = np.ones(ws.nv)
+    smin = params.limit_scale_min
+    scale[ws.idx_v] = smin + (1.0 - smin) * s * s * (3.0 - 2.0 * s)
+    return lo, hi, scale
 
 
 def _world_wrench(ws: Workspace, base_wrench: np.ndarray) -> np.ndarray:
     return ws.kin.data.oMi[1].act(pin.Force(base_wrench)).vector
 
 
-def solve(ws: Workspace, state: State, tracks: Sequence[Track],
-          contacts: Sequence[ContactTrack], params: SolverParams) -> Solution:
-    """Joint accelerations θ̈ for one tick, and the diagnostics of METHOD.md step 5."""
-    q, v, t, nv = state.q, state.v, state.t, ws.nv
-    kin = ws.kin.update(q, v)
-    errors: dict[str, float] = {}
-    high_rows, low_rows, posture_rows = [], [], []
+@dataclass
+class _Rows:
+    """The rows of one tick, stacked by level: strict, tracks (weighted), posture (weighted)."""
+
+    strict_jac: np.ndarray
+    strict_rhs: np.ndarray
+    low_jac: np.ndarray
+    low_rhs: np.ndarray
+    post_jac: np.ndarray
+    post_rhs: np.ndarray
+
+
+def _rows(ws: Workspace, kin: Kinematics, t: float, tracks: Sequence[Track],
+          contacts: Sequence[ContactTrack], errors: dict[str, float]) -> _Rows:
+    jacs: dict[str, list] = {"high": [], "low": [], "posture": []}
+    rhss: dict[str, list] = {"high": [], "low": [], "posture": []}
+    wts: dict[str, list] = {"low": [], "posture": []}
     for c in contacts:
-        row = c.row(kin, t)
-        errors[c.name] = c.position_error(kin)
-        high_rows.append(row)
+        jac, rhs, err = c.row(kin, t)
+        errors[c.name] = err
+        jacs["high"].append(jac)
+        rhss["high"].append(rhs)
     for track in tracks:
         jac, rhs, err = track.row(kin, t)
         errors[track.name] = err
-        if track.priority == "high":
-            high_rows.append((jac, rhs, err))
-        elif track.priority == "low":
-            low_rows.append((track.weight * jac, track.weight * rhs, err))
-        else:
-            posture_rows.append((track.weight * jac, track.weight * rhs, err))
-    low, posture = _stack(low_rows, nv), _stack(posture_rows, nv)
-    limits: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
+        jacs[track.priority].append(jac)
+        rhss[track.priority].append(rhs)
+        if track.priority != "high":
+            wts[track.priority].append((track.weight, len(rhs)))
+    out = []
+    for level in ("high", "low", "posture"):
+        if not jacs[level]:
+            out += [np.zeros((0, ws.nv)), np.zeros(0)]
+            continue
+        jac = np.concatenate(jacs[level])
+        rhs = np.concatenate(rhss[level])
+        if level != "high":
+            w = ws.row_weights(wts[level])
+            if w is not None:
+                jac = jac * w[:, None]
+                rhs = rhs * w
+        out += [jac, rhs]
+    return _Rows(*out)
 
-    high = _stack(high_rows, nv)
-    bounds = joint_acceleration_bounds(ws, q, v, params)
-    scale = joint_scale(ws, q, params)
 
-    def solve_with_limits(extra: list, offset: np.ndarray):
+def solve(ws: Workspace, state: State, tracks: Sequence[Track],
+          contacts: Sequence[ContactTrack], params: SolverParams) -> Solution:
+    """Joint accelerations θ̈ for one tick, and the diagnostics of METHOD.md step 5."""
+    q, v, t = state.q, state.v, state.t
+    kin = ws.kin.update(q, v)
+    errors: dict[str, float] = {}
+    rows = _rows(ws, kin, t, tracks, contacts, errors)
+    lo, hi, scale = joint_box(ws, q, v, params)
+    limits: dict[int, float] = {}
+
+    def solve_with_limits(extra: tuple[np.ndarray, np.ndarray] | None, offset: np.ndarray):
         """Levels, each in the null space of those before: contacts and user-strict tracks
         (eqs. 1–2, then the null-space damping of eq. 3), joint ranges/speeds, the correction's
         base rows when given, tracks (SR-inverse, eqs. 4–7), posture. Strict levels only
         conflict when the demand is infeasible; then the earlier one wins. Rows for joints that
         would leave their range are added and the levels below the first solved again."""
-        a0, n0, rank = strict_level(offset, None, high.jac, high.rhs, scale)
-        a0 = a0 - params.nullspace_damping * scale * (n0 @ (scale * v))
-        extra_level = _stack(extra, nv) if extra else None
+        # Null-space damping −K_D N₁ D v (eq. 3) as a shift of the offset: the strict rows take
+        # back its part in their row space, which leaves exactly N₁ of it (see stacked_levels).
+        damp = scale * scale * v
+        start = offset - params.nullspace_damping * damp
         for _ in range(params.limit_iterations + 1):
-            lim = _stack(list(limits.values()), nv)
-            a, null, _ = strict_level(a0, n0, lim.jac, lim.rhs, scale)
-            if extra_level is not None:
-                a, null, _ = strict_level(a, null, extra_level.jac, extra_level.rhs, scale)
-            has_posture = bool(posture.jac.shape[0])
-            a, null, k, w = best_effort_level(a, null, low.jac, low.rhs, scale, params.sr_k0,
-                                              params.sr_w0, need_null=has_posture)
-            if has_posture:
-                a, _, _, _ = best_effort_level(a, null, posture.jac, posture.rhs, scale,
-                                               params.sr_k0, params.sr_w0, need_null=False)
-            if not _limit_rows(ws, a, bounds, limits):
+            a, k, w, rank = _levels(ws, rows, limits, extra, start, scale, params)
+            if not _add_limits(ws, a, lo, hi, limits):
                 break
         # Last resort when the rows could not all be met: no joint is ever asked for more than
         # max_acceleration. (Range rows that conflict with the contacts give way to them; the
@@ -235,16 +243,16 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
             a[ws.idx_v] = np.clip(joints, -params.max_acceleration, params.max_acceleration)
         return a, k, w, rank
 
-    a, k, w, rank = solve_with_limits([], ws.zero_v)
+    a, k, w, rank = solve_with_limits(None, ws.zero_v)
 
-    polygon = support_polygon([sole_corners(kin.data, c.contact) for c in contacts])
+    polygon = ws.hull.polygon(kin.data, [c.contact for c in contacts])
     corrected = False
     failed: list[str] = []
-    com, vcom = kin.com()[0], kin.com()[1]
     if ws.free and contacts:
+        com, vcom = kin.com()[0], kin.com()[1]
         mu = min(c.contact.mu for c in contacts)
         chk = _check(ws, params, q, v, a, polygon, mu, com, vcom)
-        failed = list(chk.failed)
+        failed = chk.failed
         if params.consistency and not chk.valid:
             fixed = _correct(ws, params, q, v, chk, polygon, mu, com, solve_with_limits)
             # A correction that needs more than the joints can give (an infeasible demand: the
@@ -259,10 +267,66 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
                     [])
     valid = not any(f in _VALIDITY for f in chk.failed)
     return Solution(a=a, wrench=chk.wrench, zmp=chk.zmp, polygon=polygon, valid=valid,
-                    failed=failed, corrected=corrected, zmp_margin=chk.zmp_margin,
+                    failed=list(failed), corrected=corrected, zmp_margin=chk.zmp_margin,
                     capture_point=chk.capture_point, capture_margin=chk.capture_margin,
                     track_errors=errors, damping=k, manipulability=w, high_rank=rank,
                     limited=[ws.names[i] for i in sorted(limits)])
+
+
+def _levels(ws: Workspace, rows: _Rows, limits: dict[int, float],
+            extra: tuple[np.ndarray, np.ndarray] | None, start: np.ndarray, scale: np.ndarray,
+            params: SolverParams) -> tuple[np.ndarray, float, float, int]:
+    """One pass over the levels: (θ̈, SR damping k and manipulability w of the track level, rank
+    of the contact rows). One Cholesky of the stacked rows when that is exact, else level by
+    level."""
+    strict_jac, strict_rhs = [rows.strict_jac], [rows.strict_rhs]
+    if limits:
+        idx = list(limits)
+        strict_jac.append(ws.eye_rows[idx])
+        strict_rhs.append(np.array(list(limits.values())))
+    if extra is not None:
+        strict_jac.append(extra[0])
+        strict_rhs.append(extra[1])
+    m_low, m_post = len(rows.low_rhs), len(rows.post_rhs)
+    jac = np.concatenate(strict_jac + [rows.low_jac, rows.post_jac])
+    rhs = np.concatenate(strict_rhs + [rows.low_rhs, rows.post_rhs])
+    fast = stacked_levels(start, jac, rhs, scale, [len(r) for r in strict_rhs], m_low, m_post,
+                          params.sr_k0, params.sr_w0)
+    if fast is not None:
+        return fast[0], fast[1], fast[2], len(rows.strict_rhs)
+    return _levels_one_by_one(ws, rows, strict_jac, strict_rhs, start, scale, params)
+
+
+def _levels_one_by_one(ws: Workspace, rows: _Rows, strict_jac: list, strict_rhs: list,
+                       start: np.ndarray, scale: np.ndarray, params: SolverParams
+                       ) -> tuple[np.ndarray, float, float, int]:
+    """The levels in turn (also the reference the stacked solve is tested against)."""
+    a, null, rank = strict_level(start, None, strict_jac[0], strict_rhs[0], scale)
+    for jac, rhs in zip(strict_jac[1:], strict_rhs[1:], strict=True):
+        a, null, _ = strict_level(a, null, jac, rhs, scale)
+    has_posture = bool(len(rows.post_rhs))
+    a, null, k, w = best_effort_level(a, null, rows.low_jac, rows.low_rhs, scale, params.sr_k0,
+                                      params.sr_w0, need_null=has_posture)
+    if has_posture:
+        a, _, _, _ = best_effort_level(a, null, rows.post_jac, rows.post_rhs, scale,
+                                       params.sr_k0, params.sr_w0, need_null=False)
+    return a, k, w, rank
+
+
+def _add_limits(ws: Workspace, a: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                limits: dict[int, float]) -> bool:
+    """Add a strict row θ̈_j = bound for each joint whose θ̈_j leaves its interval (an active set
+    over the box of `joint_box`). True when rows were added."""
+    aj = a[ws.idx_v]
+    out = (aj < lo - 1e-9) | (aj > hi + 1e-9)
+    if not out.any():
+        return False
+    added = False
+    for i in np.flatnonzero(out).tolist():
+        if i not in limits:
+            limits[i] = float(hi[i] if aj[i] > hi[i] else lo[i])
+            added = True
+    return added
 
 
 def _check(ws: Workspace, params: SolverParams, q, v, a, polygon, mu, com, vcom) -> Check:
@@ -292,5 +356,4 @@ def _correct(ws: Workspace, params: SolverParams, q, v, chk: Check, polygon, mu,
     # damping of small singular values means the same here as for the kinematic rows.
     h = max(com[2] - params.ground_z, 0.05)
     scale = np.repeat([1.0 / ws.mass, 1.0 / (ws.mass * h * h)], 3)[:, None]
-    base_rows = (scale * mass_rows, scale[:, 0] * (target_base - bias), 0.0)
-    return solve_with_limits([base_rows], a_rb)
+    return solve_with_limits((scale * mass_rows, scale[:, 0] * (target_base - bias)), a_rb)

@@ -15,6 +15,7 @@ class Sample:
     value: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+    moving: bool = True  # False: velocity and acceleration are zero
 
 
 class Trajectory:
@@ -35,7 +36,9 @@ class Trajectory:
         zero.flags.writeable = False
         first, last = x[0].copy(), x[-1].copy()
         first.flags.writeable = last.flags.writeable = False
-        self._first, self._last = Sample(first, zero, zero), Sample(last, zero, zero)
+        self._first = Sample(first, zero, zero, moving=False)
+        self._last = Sample(last, zero, zero, moving=False)
+        self._t_first, self._t_last = float(t[0]), float(t[-1])
         rest = [(1, np.zeros(self.dim)), (2, np.zeros(self.dim))]
         self._spline = (make_interp_spline(t, x, k=5, bc_type=(rest, rest), axis=0)
                         if interpolation == "spline" and len(t) >= 2 else None)
@@ -50,15 +53,16 @@ class Trajectory:
 
     def is_constant_at(self, t: float, margin: float = 0.0) -> bool:
         """True when the target neither moves at t nor within `margin` of it."""
-        return len(self.times) == 1 or t - margin >= self.times[-1] or t + margin <= self.times[0]
+        return (len(self.times) == 1 or t - margin >= self._t_last
+                or t + margin <= self._t_first)
 
     def sample(self, t: float) -> Sample:
         """Value, velocity and acceleration at t (read-only arrays: copy before changing)."""
-        times, values = self.times, self.values
-        if t <= times[0]:
+        if t <= self._t_first:
             return self._first
-        if t >= times[-1]:
+        if t >= self._t_last:
             return self._last
+        times, values = self.times, self.values
         if self._spline is not None:
             s = self._spline
             return Sample(s(t), s(t, nu=1), s(t, nu=2))

@@ -42,6 +42,7 @@ class Track(ABC):
         self.trajectory = trajectory if trajectory is not None else Trajectory.constant(
             np.zeros(self.dim))
         self.origin: np.ndarray | None = None
+        self._held: dict[bool, Sample] = {}  # targets before the first / after the last keyframe
 
     # --- the quantity -------------------------------------------------------------------------
     @abstractmethod
@@ -67,20 +68,31 @@ class Track(ABC):
     def bind(self, kin: Kinematics) -> None:
         """Record the current value as the origin of relative targets (at choreography start)."""
         self.origin = np.array(self.compute_value(kin), dtype=float)
+        self._held = {}
 
     def target(self, t: float) -> Sample:
         s = self.trajectory.sample(t)
         if self.relative:
-            if self.origin is None:
-                raise RuntimeError(f"track {self.name!r} has relative targets but was never bound")
-            return Sample(self.origin + s.value, s.velocity, s.acceleration)
+            if not s.moving:  # held: the same sample every tick
+                after = t > self.trajectory.times[0]
+                held = self._held.get(after)
+                if held is None:
+                    held = self._held[after] = self._relative(s)
+                return held
+            return self._relative(s)
         return s
+
+    def _relative(self, s: Sample) -> Sample:
+        if self.origin is None:
+            raise RuntimeError(f"track {self.name!r} has relative targets but was never bound")
+        return Sample(self.origin + s.value, s.velocity, s.acceleration, s.moving)
 
     def set_trajectory(self, trajectory: Trajectory, relative: bool | None = None) -> None:
         if trajectory.dim != self.trajectory.dim:
             raise ValueError(f"track {self.name!r} takes {self.trajectory.dim} values, "
                              f"got {trajectory.dim}")
         self.trajectory = trajectory
+        self._held = {}
         if relative is not None:
             self.relative = relative
 
@@ -94,15 +106,28 @@ class Track(ABC):
 
     def reference_acceleration(self, kin: Kinematics, target: Sample,
                                error: np.ndarray | None = None) -> np.ndarray:
-        g = self.gains
         if error is None:
             error = self.compute_error(kin, target)
-        return (target.acceleration + g.kd * (target.velocity - self.compute_rate(kin))
-                + g.kp * self.clip_error(error))
+        return self.feedback(target, self.compute_rate(kin), error, float(error @ error))
+
+    def feedback(self, target: Sample, rate: np.ndarray, error: np.ndarray, sq: float,
+                 drift: np.ndarray | None = None) -> np.ndarray:
+        """r̈_ref (− J̇v when `drift` is given), with `sq` = |error|²."""
+        g = self.gains
+        limit = self.max_error
+        if sq > limit * limit:
+            error = self.clip_error(error)
+        out = g.kp * error - g.kd * rate
+        if drift is not None:
+            out -= drift
+        if target.moving:
+            out += target.acceleration + g.kd * target.velocity
+        return out
 
     def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
         """(J, r̈_ref − J̇v, |error|) of this track at time t."""
         target = self.target(t)
         error = self.compute_error(kin, target)
-        rhs = self.reference_acceleration(kin, target, error) - self.compute_drift(kin)
-        return self.compute_jacobian(kin), rhs, math.sqrt(float(error @ error))
+        sq = float(error @ error)
+        rhs = self.feedback(target, self.compute_rate(kin), error, sq, self.compute_drift(kin))
+        return self.compute_jacobian(kin), rhs, math.sqrt(sq)

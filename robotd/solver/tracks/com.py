@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from robotd.solver.kinematics import Kinematics
@@ -26,3 +28,12 @@ class ComTrack(Track):
 
     def compute_drift(self, kin: Kinematics) -> np.ndarray:
         return kin.com()[2][: self.dim]
+
+    def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """The generic row, written out (the balance track: on every tick)."""
+        c, vc, drift, jac = kin.com()
+        dim = self.dim
+        target = self.target(t)
+        error = target.value - c[:dim]
+        sq = float(error @ error)
+        return jac[:dim], self.feedback(target, vc[:dim], error, sq, drift[:dim]), math.sqrt(sq)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -23,7 +25,7 @@ class ContactTrack(FrameTrack):
         self.reference = reference
         super().__init__(contact.name, contact.frame_id, None, priority="high", gains=gains,
                          relative=False)
-        self._still = Sample(reference, np.zeros(6), np.zeros(6))
+        self._still = Sample(reference, np.zeros(6), np.zeros(6), moving=False)
         self._ref_p = reference.translation.copy()
         self._ref_r = reference.rotation.copy()
 
@@ -35,16 +37,20 @@ class ContactTrack(FrameTrack):
         return kin.placement(self.frame_id).homogeneous
 
     def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
-        """The generic row, written out: this one runs twice per tick on every robot."""
+        """The generic row, written out: this one runs on every tick for every contact. The
+        third value is the drift of the contact, |p_ref − p| of the sole frame [m]."""
         jac, twist, drift = kin.frame(self.frame_id)
         m = kin.placement(self.frame_id)
         error = np.empty(6)
-        error[:3] = self._ref_p - m.translation
+        dp = self._ref_p - m.translation
+        error[:3] = dp
         error[3:] = pin.log3(self._ref_r @ m.rotation.T)
-        sq = float(error @ error)
         g = self.gains
-        rhs = g.kp * self.clip_error(error) - g.kd * twist - drift
-        return jac, rhs, float(np.sqrt(sq))
+        limit = self.max_error
+        if float(error @ error) > limit * limit:
+            error = self.clip_error(error)
+        rhs = g.kp * error - g.kd * twist - drift
+        return jac, rhs, math.sqrt(float(dp @ dp))
 
     def clip_error(self, error: np.ndarray) -> np.ndarray:
         out = error.copy()
@@ -54,11 +60,6 @@ class ContactTrack(FrameTrack):
             if sq > limit2:
                 out[part] *= self.max_error / np.sqrt(sq)
         return out
-
-    def position_error(self, kin: Kinematics) -> float:
-        """|p_ref − p| of the sole frame [m] (the drift of the contact)."""
-        d = self.reference.translation - kin.placement(self.frame_id).translation
-        return float(np.sqrt(d @ d))
 
     def target(self, t: float) -> Sample:
         return self._still

@@ -8,6 +8,8 @@ differentiated numerically from R_d(t), which is exact enough for smooth keyfram
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -23,10 +25,6 @@ class FrameOrientationTrack(FrameTrack):
     rows = slice(3, 6)
     max_error = 0.5  # rad
 
-    def __init__(self, name: str, frame_id: int, trajectory=None, **kw):
-        self._held: dict[bool, Sample] = {}
-        super().__init__(name, frame_id, trajectory, **kw)
-
     def compute_value(self, kin: Kinematics) -> np.ndarray:
         return kin.placement(self.frame_id).rotation
 
@@ -38,14 +36,6 @@ class FrameOrientationTrack(FrameTrack):
             return rot @ self.origin
         return rot
 
-    def bind(self, kin: Kinematics) -> None:
-        super().bind(kin)
-        self._held: dict[bool, Sample] = {}
-
-    def set_trajectory(self, trajectory, relative: bool | None = None) -> None:
-        super().set_trajectory(trajectory, relative)
-        self._held = {}
-
     def target(self, t: float) -> Sample:
         """value: the target rotation matrix; velocity, acceleration: ω_d, ω̇_d (world)."""
         traj = self.trajectory
@@ -53,7 +43,8 @@ class FrameOrientationTrack(FrameTrack):
             after = t > traj.times[0]
             held = self._held.get(after)
             if held is None:
-                held = self._held[after] = Sample(self._rotation(t), np.zeros(3), np.zeros(3))
+                held = self._held[after] = Sample(self._rotation(t), np.zeros(3), np.zeros(3),
+                                                  moving=False)
             return held
         r0, r1, r2 = self._rotation(t - _H), self._rotation(t), self._rotation(t + _H)
         w_back = pin.log3(r1 @ r0.T) / _H
@@ -62,3 +53,11 @@ class FrameOrientationTrack(FrameTrack):
 
     def compute_error(self, kin: Kinematics, target: Sample) -> np.ndarray:
         return pin.log3(target.value @ self.compute_value(kin).T)
+
+    def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """The generic row, written out."""
+        jac, twist, drift = kin.frame(self.frame_id)
+        target = self.target(t)
+        error = pin.log3(target.value @ kin.data.oMf[self.frame_id].rotation.T)
+        sq = float(error @ error)
+        return jac[3:], self.feedback(target, twist[3:], error, sq, drift[3:]), math.sqrt(sq)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -27,7 +28,8 @@ class PostureTrack(Track):
     max_error = 0.5  # rad, per joint
 
     def clip_error(self, error: np.ndarray) -> np.ndarray:
-        return np.clip(error, -self.max_error, self.max_error)
+        limit = self.max_error
+        return np.minimum(np.maximum(error, -limit), limit)
 
     def compute_value(self, kin: Kinematics) -> np.ndarray:
         return kin.q[self.idx_q]
@@ -40,3 +42,10 @@ class PostureTrack(Track):
 
     def compute_drift(self, kin: Kinematics) -> np.ndarray:
         return self._drift
+
+    def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """The generic row, written out (no drift: the Jacobian is constant)."""
+        target = self.target(t)
+        error = target.value - kin.q[self.idx_q]
+        sq = float(error @ error)
+        return self._jac, self.feedback(target, kin.v[self.idx_v], error, sq), math.sqrt(sq)
