@@ -235,3 +235,31 @@ control:
     r_sho_roll: -0.1
     l_elbow: -0.3
     r_elbow: -0.3
+
+# Physics: no Dynamixel could carry a 73 kg figure, so the simulation drives every joint with a
+# human-scale position servo instead of the XM430's own figures (see README, "Physics"): stiff,
+# and well damped in the legs and trunk, which carry the body; lightly damped in the arms and
+# neck, which must move fast.
+sim:
+  actuator:
+    kp: 8000          # N·m/rad
+    torque: 1500      # N·m
+    damping: 30       # N·m·s/rad
+    armature: 0.05    # kg·m²
+    frictionloss: 0.5 # N·m
+  joints:
+    l_hip_yaw: {damping: 400}
+    l_hip_roll: {damping: 400}
+    l_hip_pitch: {damping: 400}
+    l_knee: {damping: 400}
+    l_ankle_pitch: {damping: 400}
+    l_ankle_roll: {damping: 400}
+    r_hip_yaw: {damping: 400}
+    r_hip_roll: {damping: 400}
+    r_hip_pitch: {damping: 400}
+    r_knee: {damping: 400}
+    r_ankle_pitch: {damping: 400}
+    r_ankle_roll: {damping: 400}
+    waist_yaw: {damping: 400}
+    waist_roll: {damping: 400}
+    waist_pitch: {damping: 400}

@@ -124,10 +124,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
     robot = load_robot(args.config)
     choreo = _choreography(robot, args.choreography)
-    if args.rate is not None and not 1 <= args.rate <= 2000:
-        raise UserError(f"--rate: out of range (got {args.rate:g}, expected 1 to 2000 Hz)")
-    if args.duration is not None and not 0 < args.duration <= 86400:
-        raise UserError(f"--duration: out of range (got {args.duration:g}, expected 0 < s ≤ 86400)")
+    _check_rate_duration(args)
     params = SolverParams.from_robot(robot, args.rate, consistency=not args.no_consistency)
     rec = generate(robot, choreo, params, args.duration)
     rec.save(args.output)
@@ -183,6 +180,46 @@ def cmd_scan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _need_mujoco() -> None:
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        raise UserError("the simulation needs MuJoCo: pip install 'robotd[sim]'") from None
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    _need_mujoco()
+    from robotd.simulate import simulate, summary
+
+    robot = load_robot(args.config)
+    choreo = _choreography(robot, args.choreography)
+    _check_rate_duration(args)
+    rec = simulate(robot, choreo, consistency=not args.no_consistency, rate_hz=args.rate,
+                   duration=args.duration, mjcf=args.mjcf)
+    rec.save(args.output)
+    s = summary(rec)
+    if args.json:
+        print(json.dumps(s))
+        return 0
+    print(f"{args.output}: {s['ticks']} ticks of {choreo.name} on the simulated {robot.name} "
+          f"({rec['sim_model']}){' (no consistency)' if args.no_consistency else ''}")
+    print(f"  {'FELL' if s['fell'] else 'stayed up'}: uprightness min {s['upright_min']:.3f}, "
+          f"feet slip max {s['slip_max_mm']:.1f} mm")
+    print(f"  simulated ZMP inside the soles {100 * s['sim_zmp_inside']:.1f} % of ticks "
+          f"(planned {100 * s['planned_zmp_inside']:.1f} %), corrected {s['corrected']}")
+    for name, err in s["final_error_mm"].items():
+        print(f"  final error {name:<14} {err:8.1f} mm/mrad in physics "
+              f"({s['planned_final_error_mm'][name]:.1f} planned)")
+    return 0
+
+
+def _check_rate_duration(args: argparse.Namespace) -> None:
+    if args.rate is not None and not 1 <= args.rate <= 2000:
+        raise UserError(f"--rate: out of range (got {args.rate:g}, expected 1 to 2000 Hz)")
+    if args.duration is not None and not 0 < args.duration <= 86400:
+        raise UserError(f"--duration: out of range (got {args.duration:g}, expected 0 < s ≤ 86400)")
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     import signal
 
@@ -198,10 +235,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     robot = load_robot(args.config)
     choreo = _choreography(robot, args.choreography)
     b = robot.config.bus
-    if args.rate is not None and not 1 <= args.rate <= 2000:
-        raise UserError(f"--rate: out of range (got {args.rate:g}, expected 1 to 2000 Hz)")
-    bus = DynamixelBus(robot.joints, args.port or b.port, b.baudrate, b.protocol,
-                       b.return_delay, b.latency_timer)
+    _check_rate_duration(args)
+    if args.sim:
+        if args.port:
+            raise UserError("--port: not with --sim (the simulated robot has no port)")
+        _need_mujoco()
+        from robotd.bus.sim import SimBus
+
+        bus = SimBus(robot)
+    else:
+        bus = DynamixelBus(robot.joints, args.port or b.port, b.baudrate, b.protocol,
+                           b.return_delay, b.latency_timer)
     daemon = Daemon(robot, bus, choreo, args.rate, args.duration)
     server = ControlServer(daemon, args.socket or robot.config.control.socket)
     server.start()
@@ -210,9 +254,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     import logging
 
     log = logging.getLogger("robotd")
-    log.info("robotd %s: %s, %d servos on %s at %d bit/s, socket %s", __import__(
-        "robotd").__version__, robot.name, len(bus.joints), args.port or b.port, b.baudrate,
-        server.path)
+    where = (f"the simulated robot ({bus.world.source})" if args.sim else
+             f"{args.port or b.port} at {b.baudrate} bit/s")
+    log.info("robotd %s: %s, %d servos on %s, socket %s", __import__("robotd").__version__,
+             robot.name, len(bus.joints), where, server.path)
     try:
         return daemon.run()
     finally:
@@ -233,7 +278,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--choreography", help="choreography YAML (default: the config's)")
     p.add_argument("--duration", type=float, help="stop after this many seconds of motion")
     p.add_argument("--rate", type=float, help="loop rate in Hz (default: control.rate_hz)")
+    p.add_argument("--sim", action="store_true",
+                   help="drive the MuJoCo simulation of the robot in real time instead of servos")
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser("simulate", help="run a choreography through the daemon loop against the "
+                                        "physics simulation, faster than real time, into an NPZ")
+    p.add_argument("config", help="robot YAML file")
+    p.add_argument("choreography", nargs="?", help="choreography YAML (default: the config's)")
+    p.add_argument("-o", "--output", required=True, help="output .npz")
+    p.add_argument("--no-consistency", action="store_true",
+                   help="skip the consistency check and correction (kinematic-only baseline)")
+    p.add_argument("--mjcf", help="simulate this MJCF model (joints matched by name) instead of "
+                                  "the config's sim.mjcf or the model built from the config")
+    p.add_argument("--rate", type=float, help="loop rate in Hz (default: control.rate_hz)")
+    p.add_argument("--duration", type=float,
+                   help="seconds of motion (default: the choreography's plus 1 s)")
+    p.add_argument("--json", action="store_true", help="one JSON object of the figures")
+    p.set_defaults(func=cmd_simulate)
     p = sub.add_parser("generate", help="run a choreography offline into an NPZ file")
     p.add_argument("config", help="robot YAML file")
     p.add_argument("choreography", nargs="?", help="choreography YAML (default: the config's)")

@@ -12,7 +12,7 @@ from robotd.model.robot import Robot
 from robotd.motion import Motion
 from robotd.solver import SolverParams
 
-CHECKS = ("pull", "friction", "zmp", "capture")
+CHECKS = ("pull", "friction", "zmp", "yaw", "margin", "capture")
 
 
 @dataclass

@@ -109,9 +109,31 @@ def plot_recording(path: str | Path, out_dir: str | Path) -> list[Path]:
         ax.scatter(t[corrected], d["wrench"][corrected, 2], s=6, color="tab:orange",
                    label=f"corrected ({int(corrected.sum())} ticks)", zorder=3)
     ax.axhline(0, color="k", lw=0.8)
+    if "sim_normal_force" in d:
+        ax.plot(t, d["sim_normal_force"], lw=1, color="tab:red", alpha=0.7,
+                label="simulated f_z")
     ax.set(title=f"{title}: vertical ground force", xlabel="t [s]", ylabel="f_z [N]")
     ax.legend(fontsize=8)
     written.append(_save(fig, out / "force.png"))
+
+    # 5. What the physics did (`robotd simulate` recordings).
+    if "upright" in d:
+        fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+        fell = bool(d["fell"]) if "fell" in d else False
+        axes[0].plot(t, d["upright"], lw=1)
+        axes[0].axhline(0.95, color="tab:red", lw=0.8, ls="--")
+        axes[0].set(ylabel="uprightness", title=f"{title}: in physics "
+                    f"({'FELL' if fell else 'stayed up'})")
+        for i, name in enumerate(d["contact_names"]):
+            axes[1].plot(t, 1e3 * d["foot_slip"][:, i], lw=1, label=str(name))
+        axes[1].set(ylabel="foot slip [mm]")
+        axes[1].legend(fontsize=8)
+        axes[2].plot(t, 1e3 * d["zmp_margin"], lw=1, label="planned ZMP")
+        axes[2].plot(t, 1e3 * d["sim_zmp_margin"], lw=1, label="simulated ZMP")
+        axes[2].axhline(0, color="k", lw=0.8)
+        axes[2].set(ylabel="margin inside the soles [mm]", xlabel="t [s]")
+        axes[2].legend(fontsize=8)
+        written.append(_save(fig, out / "physics.png"))
     return written
 
 

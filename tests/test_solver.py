@@ -210,11 +210,13 @@ def test_stacked_levels_equal_the_levels_one_by_one(robots, robot, choreo):
         limits = {j: 0.1 * j for j in range(0, len(ws.idx_v), 7)} if i % 2 else {}
         strict_jac = [rows.strict_jac] + ([ws.eye_rows[list(limits)]] if limits else [])
         strict_rhs = [rows.strict_rhs] + ([np.array(list(limits.values()))] if limits else [])
-        ref = _solve_mod._levels_one_by_one(ws, rows, strict_jac, strict_rhs, start, scale,
+        eps = [1e-2] * len(strict_jac)
+        ref = _solve_mod._levels_one_by_one(ws, rows, strict_jac, strict_rhs, eps, start, scale,
                                             params)
         jac = np.concatenate(strict_jac + [rows.low_jac, rows.post_jac])
         rhs = np.concatenate(strict_rhs + [rows.low_rhs, rows.post_rhs])
-        got = _solve_mod.stacked_levels(start, jac, rhs, scale, [len(x) for x in strict_rhs],
+        got = _solve_mod.stacked_levels(start, jac, rhs, scale,
+                                        [(len(x), 1e-2) for x in strict_rhs],
                                         len(rows.low_rhs),
                                         len(rows.post_rhs), params.sr_k0, params.sr_w0)
         if got is not None:

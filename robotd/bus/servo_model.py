@@ -42,6 +42,19 @@ class ServoModel:
     hardware_error_bits: dict[int, str]
     baud_codes: dict[int, int]
     position_mode: int | None
+    sim_armature: float = 0.0  # kg·m², reflected rotor inertia (simulation only)
+    sim_saturation_error: float = 0.2  # rad: error at which the position gain saturates (sim)
+
+    @property
+    def sim_kp(self) -> float:
+        """Simulated position gain [N·m/rad]: stall torque reached at the saturation error."""
+        return self.stall_torque_nm / self.sim_saturation_error
+
+    @property
+    def sim_damping(self) -> float:
+        """Simulated back-EMF damping [N·m·s/rad]: a DC motor's torque falls linearly from stall
+        to zero at the no-load speed."""
+        return self.stall_torque_nm / self.max_speed
 
     @property
     def ticks_per_rad(self) -> float:
@@ -125,6 +138,8 @@ def servo_models() -> dict[str, ServoModel]:
             hardware_error_bits={int(k): v for k, v in table["hardware_error_bits"].items()},
             baud_codes={int(k): int(v) for k, v in table["baud_codes"].items()},
             position_mode=table["position_mode"],
+            sim_armature=float(d["sim_armature_kgm2"]),
+            sim_saturation_error=math.radians(float(d["sim_saturation_error_deg"])),
         )
     return out
 

@@ -64,6 +64,14 @@ def _check_model_source(loaded: LoadedConfig) -> None:
     if model.urdf is not None and not loaded.resolve(model.urdf).is_file():
         src.problem(("model", "urdf"), "file not found", model.urdf,
                     f"a URDF file relative to {src.path.parent}")
+    for name in loaded.config.sim.joints:
+        if name not in loaded.config.joints:
+            src.problem(("sim", "joints", name), "not a configured joint", name,
+                        "a joint under `joints`")
+    mjcf = loaded.config.sim.mjcf
+    if mjcf is not None and not loaded.resolve(mjcf).is_file():
+        src.problem(("sim", "mjcf"), "file not found", mjcf,
+                    f"an MJCF file relative to {src.path.parent}")
 
 
 def _check_joints(loaded: LoadedConfig) -> None:

@@ -120,6 +120,9 @@ class GainsSpec:
 class BalanceSpec:
     com_weight: float = spec(3.0, ge=0, doc="weight of the horizontal CoM track (hand = 1)")
     posture_weight: float = spec(0.2, ge=0, doc="weight of the posture level")
+    zmp_margin: float = spec(0.015, unit="m", ge=0, le=0.5,
+                             doc="ZMP kept this far inside the support polygon (corrected when "
+                                 "nearer the edge: the servos never follow a plan exactly)")
     capture_margin: float = spec(0.015, unit="m", ge=0,
                                  doc="capture point kept this far inside the support polygon")
     capture_target: float = spec(0.030, unit="m", ge=0,
@@ -176,6 +179,32 @@ class ControlSpec:
 
 
 @dataclass
+class SimActuatorSpec:
+    kp: float | None = spec(None, unit="N·m/rad", gt=0, le=1e6,
+                            doc="position gain (default: from the servo model)")
+    torque: float | None = spec(None, unit="N·m", gt=0, le=1e5,
+                                doc="torque limit (default: the servo's stall torque)")
+    damping: float | None = spec(None, unit="N·m·s/rad", ge=0, le=1e5,
+                                 doc="joint damping (default: stall torque / no-load speed)")
+    armature: float | None = spec(None, unit="kg·m²", ge=0, le=100,
+                                  doc="reflected rotor inertia (default: from the servo model)")
+    frictionloss: float | None = spec(None, unit="N·m", ge=0, le=1e4,
+                                      doc="dry friction (default: 0.75 % of the stall torque)")
+
+
+@dataclass
+class SimSpec:
+    mjcf: str | None = spec(None, doc="MJCF model to simulate instead of the one built from this "
+                                      "config (joints matched by name), relative to the config")
+    timestep: float = spec(0.001, unit="s", gt=0, le=0.01, doc="physics step")
+    actuator: SimActuatorSpec = spec(
+        doc="overrides of the servo-derived actuator figures, for every joint (e.g. a human-size "
+            "figure no servo could carry)", factory=SimActuatorSpec)
+    joints: dict[str, SimActuatorSpec] = spec(
+        doc="per-joint overrides (joint → figures), over `actuator`", factory=dict)
+
+
+@dataclass
 class RobotConfig:
     name: str = spec(doc="robot name")
     model: ModelSpec = spec(doc="kinematics and inertia: `urdf` or inline `links`")
@@ -187,3 +216,5 @@ class RobotConfig:
     bus: BusSpec = spec(doc="Dynamixel bus", factory=BusSpec)
     control: ControlSpec = spec(doc="loop and solver settings", factory=ControlSpec)
     choreography: str | None = spec(None, doc="default choreography file, relative to the config")
+    sim: SimSpec = spec(doc="physics simulation (`robotd run --sim`, `robotd simulate`)",
+                        factory=SimSpec)

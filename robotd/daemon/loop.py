@@ -25,6 +25,7 @@ import numpy as np
 
 from robotd.bus.base import Bus, BusError, BusGone, Present
 from robotd.choreography import Choreography, load_choreography
+from robotd.daemon.clock import Clock
 from robotd.daemon.notify import Notifier
 from robotd.daemon.stats import LoopStats
 from robotd.errors import UserError
@@ -35,7 +36,6 @@ from robotd.solver import SolverParams, Trajectory
 
 log = logging.getLogger("robotd.daemon")
 
-SPIN = 0.0003  # s before a deadline spent spinning instead of sleeping
 REOPEN_EVERY = 1.0  # s between attempts to reopen a vanished bus
 
 
@@ -60,11 +60,13 @@ class Ramp:
 class Daemon:
     def __init__(self, robot: Robot, bus: Bus, choreography: Choreography,
                  rate_hz: float | None = None, duration: float | None = None,
-                 notifier: Notifier | None = None):
+                 notifier: Notifier | None = None, clock: Clock | None = None,
+                 consistency: bool = True):
         self.robot = robot
         self.cfg = robot.config.control
         self.bus = bus
-        self.params = SolverParams.from_robot(robot, rate_hz)
+        self.clock = clock or Clock()
+        self.params = SolverParams.from_robot(robot, rate_hz, consistency=consistency)
         self.period = self.params.dt
         self.duration = duration
         self.notifier = notifier or Notifier()
@@ -103,6 +105,8 @@ class Daemon:
         self._snapshot: dict = {"state": self.state}
         self._status_lock = threading.Lock()
         self.exit_code = 0
+        # Called after each motion tick with (tick, q, v at the start of the tick).
+        self.tick_observers: list[Callable[[object, np.ndarray, np.ndarray], None]] = []
 
     # --- outside the loop -------------------------------------------------------------------
     def request_stop(self) -> None:
@@ -149,7 +153,7 @@ class Daemon:
         log.info("%s: ramp of %.3f rad at %.2f rad/s", what, distance,
                  self.cfg.start.ramp_velocity)
         self.ramp = Ramp(np.clip(then_target, self.lower, self.upper), then,
-                         time.monotonic() + self.cfg.start.ramp_timeout, what)
+                         self.clock.now() + self.cfg.start.ramp_timeout, what)
 
     def _start_motion(self) -> None:
         self.motion = Motion(self.robot, self.choreography, self.params)
@@ -177,22 +181,20 @@ class Daemon:
             self._shutdown_bus()
             return 2
         gc.disable()
-        next_deadline = time.monotonic()
+        clock = self.clock
+        next_deadline = clock.now()
         try:
             while not self._exit:
-                now = time.monotonic()
-                if now < next_deadline - SPIN:
-                    time.sleep(next_deadline - SPIN - now)
-                while time.monotonic() < next_deadline:
-                    pass
-                start = time.monotonic()
+                clock.wait_until(next_deadline)
+                start = clock.now()
+                work_start = time.perf_counter()
                 self.stats.jitter.add(start - next_deadline)
                 self.stats.starts.add(start)
                 self.stats.ticks += 1
                 self._tick(start)
-                self.stats.work.add(time.monotonic() - start)
+                self.stats.work.add(time.perf_counter() - work_start)
                 next_deadline += self.period
-                late = time.monotonic() - next_deadline
+                late = clock.now() - next_deadline
                 if late > 0:  # a whole tick missed: skip ahead, never burst to catch up
                     skipped = int(late // self.period) + 1
                     self.stats.overruns += skipped
@@ -275,8 +277,10 @@ class Daemon:
         self._write(goals)
         if self.recorder is not None:
             self.recorder.add(tick.t, self._rec_q, self._rec_v, tick)
+        for observe in self.tick_observers:
+            observe(tick, self._rec_q, self._rec_v)
         self._rec_q, self._rec_v = motion.q.copy(), motion.v.copy()
-        if self.duration is not None and motion.t >= self.duration:
+        if self.duration is not None and motion.t >= self.duration - 1e-6 * self.period:
             log.info("duration of %g s reached", self.duration)
             self.request_stop()
 
@@ -337,7 +341,7 @@ class Daemon:
             self.bus_open = False
             self.read_pending = False
             self._fault(f"bus gone: {exc}; reopening every {REOPEN_EVERY:g} s")
-            self._next_reopen = time.monotonic() + REOPEN_EVERY
+            self._next_reopen = self.clock.now() + REOPEN_EVERY
         else:
             self._fault(str(exc))
 
@@ -373,7 +377,7 @@ class Daemon:
         self.notifier.stopping()
         previous = self.state
         self.state = "stopping"
-        self._stop_deadline = time.monotonic() + self.cfg.stop.timeout
+        self._stop_deadline = self.clock.now() + self.cfg.stop.timeout
         if self.recorder is not None:
             self._record_stop()
         if self.cfg.stop.action == "rest" and previous not in ("faulted",) and self.bus_open \

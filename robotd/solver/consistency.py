@@ -139,11 +139,53 @@ class HullCache:
 _ROT90 = np.array([[0.0, 1.0], [-1.0, 0.0]])  # (x, y) @ _ROT90 = (−y, x)
 
 
+def torsion_radius(polygon: np.ndarray, p) -> float:
+    """Torsional friction radius ρ of the support polygon about the ZMP p (|τ_z| ≤ μ f_z ρ).
+
+    The pressure is taken uniform over the largest region of the polygon centred on p: the
+    polygon clipped by its own reflection through p (centrally symmetric about p, so its
+    pressure centre is the ZMP, as it must be). ρ is its mean distance from p, estimated as half
+    the mean distance of its corners (exact for a thin strip, 3/4 of the truth for a disc). Near
+    an edge the region is a strip along it: ρ is a quarter of its length, not zero, because two
+    feet side by side resist a twist even with the ZMP at their toes."""
+    if len(polygon) < 3:
+        return 0.0
+    px, py = float(p[0]), float(p[1])
+    region = polygon.tolist()
+    mirror = [(2 * px - x, 2 * py - y) for x, y in polygon.tolist()]
+    for (ax, ay), (bx, by) in zip(mirror, mirror[1:] + mirror[:1], strict=True):
+        ex, ey = bx - ax, by - ay
+        kept = []
+        for k, (cx, cy) in enumerate(region):
+            dx, dy = region[k - 1]
+            c_in = ex * (cy - ay) - ey * (cx - ax) >= 0
+            d_in = ex * (dy - ay) - ey * (dx - ax) >= 0
+            if c_in != d_in:  # the edge d → c crosses the clipping line
+                den = ex * (cy - dy) - ey * (cx - dx)
+                s = (ex * (ay - dy) - ey * (ax - dx)) / den if den else 0.0
+                kept.append((dx + s * (cx - dx), dy + s * (cy - dy)))
+            if c_in:
+                kept.append((cx, cy))
+        region = kept
+        if len(region) < 3:
+            return 0.0
+    return 0.5 * sum(math.hypot(x - px, y - py) for x, y in region) / len(region)
+
+
+def yaw_capacity(mu: float, fz: float, polygon: np.ndarray, p) -> float:
+    """The yaw moment about the ZMP p that friction resists: μ f_z ρ (`torsion_radius`)."""
+    return mu * max(fz, 0.0) * torsion_radius(polygon, p)
+
+
 def check(wrench: np.ndarray, polygon: np.ndarray, mu: float, com: np.ndarray,
           vcom: np.ndarray, capture_margin: float, z0: float = 0.0,
-          check_capture: bool = True) -> Check:
-    """The three validity tests of eq. (8) and the capture-point viability margin."""
-    fx, fy, fz, nx, ny, _ = wrench.tolist()
+          check_capture: bool = True, zmp_margin: float = 0.0) -> Check:
+    """The three validity tests of eq. (8), the yaw friction test (beyond the paper: a twisting
+    moment the soles cannot resist turns the robot on its feet), and two margins that are not
+    validity but trigger the correction: the ZMP nearer the edge than `zmp_margin` ("margin": a
+    plan on the very edge tips the real robot, whose servos lag and sag) and the capture-point
+    viability margin."""
+    fx, fy, fz, nx, ny, nz = wrench.tolist()
     den = fz if abs(fz) > 1e-9 else 1e-9
     zmp = np.array([(-ny + z0 * fx) / den, (nx + z0 * fy) / den])
     edges = _edges(polygon) if len(polygon) >= 3 else []
@@ -158,6 +200,12 @@ def check(wrench: np.ndarray, polygon: np.ndarray, mu: float, com: np.ndarray,
         failed.append("friction")
     if margin < 0:
         failed.append("zmp")
+    elif abs(nz - (zmp[0] * fy - zmp[1] * fx)) > mu * max(fz, 0.0) * (2.0 / 3.0) * margin \
+            and abs(nz - (zmp[0] * fy - zmp[1] * fx)) > yaw_capacity(mu, fz, polygon, zmp):
+        # (the inscribed disc's capacity first, cheap; the region only when that is not enough)
+        failed.append("yaw")
+    if 0 <= margin < zmp_margin:
+        failed.append("margin")
     if check_capture and xi_margin < capture_margin:
         failed.append("capture")
     return Check(wrench, zmp, margin, xi, xi_margin, failed)
@@ -170,12 +218,17 @@ def admissible_wrench(chk: Check, polygon: np.ndarray, mu: float, mass: float, c
     figure as one rigid body. Returns (w*, corrected ZMP) in world coordinates about the origin.
 
     - f_z is clamped from below (the ground must push at least `fz_min_ratio` m g);
-    - the ZMP is pushed back into the polygon (shrunk by `zmp_margin`); when the capture point
-      left its margin, the ZMP is chosen to drive it back inside: p = ξ + k (ξ − ξ_ref), ξ_ref
-      the capture point clamped `capture_target` inside, and the horizontal force is made
-      consistent with it, f_xy = m ω² (c − p)_xy;
+    - the ZMP is pushed back into the polygon (shrunk by `zmp_margin`), by changing the horizontal
+      force so that the moment about the CoM (the rate of angular momentum the motion asked for)
+      stays as it was: the ZMP moves because the CoM accelerates differently (the ankle
+      strategy), not because the trunk is spun (a moment alone would need angular accelerations
+      a small body cannot give);
+    - when the capture point left its margin, the ZMP is chosen to drive it back inside:
+      p = ξ + k (ξ − ξ_ref), ξ_ref the capture point clamped `capture_target` inside, and the
+      horizontal force is made consistent with it, f_xy = m ω² (c − p)_xy;
     - the tangential force is scaled into the friction cone (with a 10 % margin);
-    - the yaw moment about the ZMP is kept."""
+    - the yaw moment about the ZMP is kept, limited to 90 % of what friction resists there
+      (`yaw_capacity`)."""
     f, n = chk.wrench[:3].copy(), chk.wrench[3:].copy()
     p_old = chk.zmp
     tau_z = n[2] - (p_old[0] * f[1] - p_old[1] * f[0])
@@ -187,14 +240,22 @@ def admissible_wrench(chk: Check, polygon: np.ndarray, mu: float, mass: float, c
         p = clamp_into(inner, xi + capture_gain * (xi - xi_ref))
         omega2 = GRAVITY / max(com[2] - z0, 1e-3)
         f_xy = mass * omega2 * (com[:2] - p)
-        fz = max(fz, mass * GRAVITY * fz_min_ratio)
     else:
         p = clamp_into(inner, p_old)
-        f_xy = f[:2]
+        # The new wrench (f + Δf, n + c × Δf) keeps the moment about the CoM; its ZMP is p for
+        # this Δf_xy (the ZMP formula solved for the horizontal force).
+        dfz, h = fz - f[2], z0 - com[2]
+        if abs(h) > 1e-6:
+            f_xy = f[:2] + np.array([p[0] * fz + n[1] - com[0] * dfz - z0 * f[0],
+                                     p[1] * fz - n[0] - com[1] * dfz - z0 * f[1]]) / h
+        else:
+            f_xy = f[:2]
     limit = 0.9 * mu * fz
     norm = float(np.hypot(*f_xy))
     if norm > limit:
         f_xy = f_xy * (limit / norm)
+    tau_limit = 0.9 * yaw_capacity(mu, fz, polygon, p)
+    tau_z = min(max(tau_z, -tau_limit), tau_limit)
     f_new = np.array([f_xy[0], f_xy[1], fz])
     n_new = np.array([p[1] * fz - z0 * f_new[1], -p[0] * fz + z0 * f_new[0],
                       p[0] * f_new[1] - p[1] * f_new[0] + tau_z])

@@ -13,14 +13,18 @@ best-effort levels use the SR-inverse's k (linalg.sr_weights).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.linalg import lapack
 
 from robotd.solver.linalg import DAMP_EPS, RANK_TOL, damped_inverse, sr_weights
 
 _dpotrf, _dtrtri = lapack.dpotrf, lapack.dtrtri
-_STRICT_EIG = 4.0 * DAMP_EPS**2  # below this, strict rows are damped (SVD path)
-_WELL_EIG = 1e-10  # best-effort: the undamped projector is used above this
+# A factor is trusted for a null-space projector only while G's smallest eigenvalue stays above
+# this fraction of its largest diagonal entry: the projector's error grows like ε / λ_min, and a
+# lower level must never disturb a strict one. Below it, the SVD (with its rank cut) is used.
+_REL_EIG = 1e-8
 
 
 def _inverse_factor(g: np.ndarray) -> tuple[np.ndarray | None, float, float]:
@@ -40,25 +44,38 @@ def _inverse_factor(g: np.ndarray) -> tuple[np.ndarray | None, float, float]:
 
 
 def strict_level(a: np.ndarray, null: np.ndarray | None, jac: np.ndarray, rhs: np.ndarray,
-                 scale: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """Exact in the null space (small singular values damped; `null` None: no level above).
-    Returns (a, N, rank)."""
+                 scale: np.ndarray, eps: float = DAMP_EPS) -> tuple[np.ndarray, np.ndarray, int]:
+    """Exact in the null space (singular values below `eps` damped; `null` None: no level
+    above). Returns (a, N, rank)."""
     m, n = jac.shape
-    s_mat = jac * scale if null is None else (jac * scale) @ null
+    js = jac * scale
+    s_mat = js if null is None else js @ null
     if null is None:
         null = np.eye(n)
     if m == 0:
         return a, null, 0
     d = rhs - jac @ a
-    li, lam, _ = _inverse_factor(s_mat @ s_mat.T)
-    if li is not None and lam > _STRICT_EIG:
+    g = s_mat @ s_mat.T
+    ref2 = _row_scale2(js)
+    li, lam, _ = _inverse_factor(g)
+    if li is not None and lam > max(4.0 * eps * eps, _REL_EIG * ref2):
         w = li @ s_mat
         return a + scale * ((li @ d) @ w), null - w.T @ w, m
     u, sv, vt = np.linalg.svd(s_mat, full_matrices=False)
-    inv = damped_inverse(sv)
-    keep = sv > RANK_TOL * max(float(sv[0]), 1e-12)
-    v_r = vt[keep]
-    return a + scale * (vt.T @ (inv * (u.T @ d))), null - v_r.T @ v_r, int(keep.sum())
+    inv = damped_inverse(sv, eps)
+    v_r = vt[_kept(sv, ref2)]
+    return a + scale * (vt.T @ (inv * (u.T @ d))), null - v_r.T @ v_r, len(v_r)
+
+
+def _row_scale2(js: np.ndarray) -> float:
+    """Largest squared row norm of a level's rows before projection: what "small" is measured
+    against (a level entirely decided by the levels above projects to rounding noise, whose
+    own largest singular value would make noise look like rank)."""
+    return max(float(np.einsum("ij,ij->i", js, js).max()), 1e-300)
+
+
+def _kept(sv: np.ndarray, ref2: float) -> np.ndarray:
+    return sv > RANK_TOL * max(float(sv[0]), math.sqrt(ref2) * 1e-4)
 
 
 def best_effort_level(a: np.ndarray, null: np.ndarray, jac: np.ndarray, rhs: np.ndarray,
@@ -71,12 +88,14 @@ def best_effort_level(a: np.ndarray, null: np.ndarray, jac: np.ndarray, rhs: np.
     m, n = jac.shape
     if m == 0:
         return a, null, 0.0, 1.0
-    s_mat = (jac * scale) @ null
+    js = jac * scale
+    s_mat = js @ null
     d = rhs - jac @ a
     g = s_mat @ s_mat.T
+    ref2 = _row_scale2(js)
     li, lam, w = _inverse_factor(g) if m <= n else (None, 0.0, 0.0)
     k = k0 * (1.0 - w / w0) ** 2 if w < w0 else 0.0
-    well = li is not None and lam > _WELL_EIG
+    well = li is not None and lam > _REL_EIG * ref2
     if k > 0:
         g.flat[:: m + 1] += k
         lk, _, _ = _inverse_factor(g)
@@ -88,8 +107,7 @@ def best_effort_level(a: np.ndarray, null: np.ndarray, jac: np.ndarray, rhs: np.
         a = a + scale * (vt.T @ (inv * (u.T @ d)))
         if not need_null:
             return a, None, k, w
-        keep = sv > RANK_TOL * max(float(sv[0]), 1e-12)
-        v_r = vt[keep]
+        v_r = vt[_kept(sv, ref2)]
         return a, null - v_r.T @ v_r, k, w
     wk = lk @ s_mat
     a = a + scale * ((lk @ d) @ wk)
@@ -103,18 +121,19 @@ _dpotrs, _dtrtrs = lapack.dpotrs, lapack.dtrtrs
 
 
 def stacked_levels(offset: np.ndarray, jac: np.ndarray, rhs: np.ndarray, scale: np.ndarray,
-                   strict: list[int], m_low: int, m_post: int, k0: float, w0: float
+                   strict: list[tuple[int, float]], m_low: int, m_post: int, k0: float,
+                   w0: float
                    ) -> tuple[np.ndarray, float, float] | None:
     """All levels in one Cholesky factorisation, when that is exact; None otherwise (the
     caller then runs the levels one by one).
 
-    Rows stacked in priority order, S = [S₁; S₂; S₃] (strict, tracks, posture; `strict` gives the
-    sizes of the strict levels, each strict in the null space of those before) in the scaled
-    variables, G = S Sᵀ + blockdiag(0, 0, k E). The block Cholesky factor L of G is Gram–Schmidt
-    on the rows in that order: W = L⁻¹ S has orthonormal rows for S₁ and S₂, the rows of block i
-    spanning S_i's part orthogonal to the blocks above, and L⁻¹ d removes from d_i what those
-    blocks already achieve. So θ̈ = offset + D Sᵀ G⁻¹ d is exactly the prioritised solution of
-    `strict_level`, `best_effort_level`, `best_effort_level` in turn, provided
+    Rows stacked in priority order, S = [S₁; S₂; S₃] (strict, tracks, posture; `strict` gives
+    (rows, damping eps) of the strict levels, each strict in the null space of those before) in the
+    scaled variables, G = S Sᵀ + blockdiag(0, 0, k E). The block Cholesky factor L of G is
+    Gram–Schmidt on the rows in that order: W = L⁻¹ S has orthonormal rows for S₁ and S₂, the rows
+    of block i spanning S_i's part orthogonal to the blocks above, and L⁻¹ d removes from d_i what
+    those blocks already achieve. So θ̈ = offset + D Sᵀ G⁻¹ d is exactly the prioritised solution
+    of `strict_level`, `best_effort_level`, `best_effort_level` in turn, provided
 
     - every strict level is well conditioned in the null space of those before (no singular
       value damped): its diagonal block of L is the factor of exactly that Gram matrix,
@@ -129,7 +148,7 @@ def stacked_levels(offset: np.ndarray, jac: np.ndarray, rhs: np.ndarray, scale: 
 
     Returns (θ̈, SR damping k and manipulability w of the track level)."""
     n = jac.shape[1]
-    m_strict = sum(strict)
+    m_strict = sum(size for size, _ in strict)
     m = m_strict + m_low + m_post
     if m == 0 or (m_post and m <= n):
         return None
@@ -146,15 +165,16 @@ def stacked_levels(offset: np.ndarray, jac: np.ndarray, rhs: np.ndarray, scale: 
     if diag.min() < 1e-150:
         return None
     blocks, lo = [], 0
-    for size in strict:
-        blocks.append((lo, lo + size, _STRICT_EIG))
+    for size, eps in strict:
+        blocks.append((lo, lo + size, 4.0 * eps * eps))
         lo += size
-    blocks.append((m_strict, m_strict + m_low, _WELL_EIG))
+    blocks.append((m_strict, m_strict + m_low, 0.0))
+    rel = _REL_EIG * float(g.diagonal().max())
     for lo, hi, floor in blocks:
         if hi > lo:
             li, info = _dtrtri(c[lo:hi, lo:hi], lower=1)
             flat = li.ravel()
-            if info or 1.0 / float(flat @ flat) <= floor:
+            if info or 1.0 / float(flat @ flat) <= max(floor, rel):
                 return None
     lo, hi = m_strict, m_strict + m_low
     w = float(diag[lo:hi].prod()) if m_low else 1.0

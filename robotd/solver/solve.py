@@ -18,10 +18,16 @@ from robotd.model.robot import Robot
 from robotd.solver.consistency import Check, HullCache, admissible_wrench, check
 from robotd.solver.kinematics import Kinematics
 from robotd.solver.levels import best_effort_level, stacked_levels, strict_level
+from robotd.solver.linalg import DAMP_EPS
 from robotd.solver.tracks.base import Track
 from robotd.solver.tracks.contact import ContactTrack
 
-_VALIDITY = ("pull", "friction", "zmp")  # the three tests of eq. (8); "capture" is a margin
+# The three tests of eq. (8) and the yaw friction test; "margin" and "capture" are margins.
+_VALIDITY = ("pull", "friction", "zmp", "yaw")
+# The correction's base rows are met exactly unless rank deficient: damping them (as kinematic
+# rows near a singularity are) would leave the wrench short of admissible, and a correction that
+# needs too much is rejected whole instead (see `solve`).
+EXACT_EPS = 1e-6
 
 
 @dataclass(frozen=True)
@@ -35,7 +41,7 @@ class SolverParams:
     capture_margin: float = 0.015  # m
     capture_target: float = 0.030  # m
     capture_gain: float = 1.5
-    zmp_margin: float = 0.005  # m: the corrected ZMP is put at least this far inside
+    zmp_margin: float = 0.015  # m: closer to the edge is corrected, to at least this far inside
     ground_z: float = 0.0
     limit_iterations: int = 6
     brake_acceleration: float = 20.0  # rad/s²: joints start braking toward a bound at this rate
@@ -50,7 +56,8 @@ class SolverParams:
         values = dict(dt=1.0 / (rate_hz or c.rate_hz), nullspace_damping=c.nullspace_damping,
                       max_acceleration=c.max_acceleration,
                       brake_acceleration=min(c.brake_acceleration, c.max_acceleration),
-                      sr_k0=c.sr_k0, sr_w0=c.sr_w0, capture_margin=b.capture_margin,
+                      sr_k0=c.sr_k0, sr_w0=c.sr_w0, zmp_margin=b.zmp_margin,
+                      capture_margin=b.capture_margin,
                       capture_target=b.capture_target, capture_gain=b.capture_gain)
         values.update(overrides)
         return cls(**values)
@@ -70,7 +77,8 @@ class Solution:
     zmp: np.ndarray  # (2,) of `wrench`
     polygon: np.ndarray  # K×2 support polygon of the active contacts (world xy)
     valid: bool  # final wrench passes every check
-    failed: list[str]  # checks the uncorrected motion failed (pull, friction, zmp, capture)
+    failed: list[str]  # checks the uncorrected motion failed (pull, friction, zmp, yaw, margin,
+    # capture)
     corrected: bool  # the correction ran
     zmp_margin: float  # m inside the polygon (negative outside), final
     capture_point: np.ndarray
@@ -280,30 +288,34 @@ def _levels(ws: Workspace, rows: _Rows, limits: dict[int, float],
     of the contact rows). One Cholesky of the stacked rows when that is exact, else level by
     level."""
     strict_jac, strict_rhs = [rows.strict_jac], [rows.strict_rhs]
+    eps = [DAMP_EPS]
     if limits:
         idx = list(limits)
         strict_jac.append(ws.eye_rows[idx])
         strict_rhs.append(np.array(list(limits.values())))
+        eps.append(DAMP_EPS)
     if extra is not None:
         strict_jac.append(extra[0])
         strict_rhs.append(extra[1])
+        eps.append(EXACT_EPS)
     m_low, m_post = len(rows.low_rhs), len(rows.post_rhs)
     jac = np.concatenate(strict_jac + [rows.low_jac, rows.post_jac])
     rhs = np.concatenate(strict_rhs + [rows.low_rhs, rows.post_rhs])
-    fast = stacked_levels(start, jac, rhs, scale, [len(r) for r in strict_rhs], m_low, m_post,
-                          params.sr_k0, params.sr_w0)
+    fast = stacked_levels(start, jac, rhs, scale, [(len(r), e) for r, e in zip(strict_rhs, eps,
+                                                                              strict=True)],
+                          m_low, m_post, params.sr_k0, params.sr_w0)
     if fast is not None:
         return fast[0], fast[1], fast[2], len(rows.strict_rhs)
-    return _levels_one_by_one(ws, rows, strict_jac, strict_rhs, start, scale, params)
+    return _levels_one_by_one(ws, rows, strict_jac, strict_rhs, eps, start, scale, params)
 
 
 def _levels_one_by_one(ws: Workspace, rows: _Rows, strict_jac: list, strict_rhs: list,
-                       start: np.ndarray, scale: np.ndarray, params: SolverParams
-                       ) -> tuple[np.ndarray, float, float, int]:
+                       eps: list[float], start: np.ndarray, scale: np.ndarray,
+                       params: SolverParams) -> tuple[np.ndarray, float, float, int]:
     """The levels in turn (also the reference the stacked solve is tested against)."""
-    a, null, rank = strict_level(start, None, strict_jac[0], strict_rhs[0], scale)
-    for jac, rhs in zip(strict_jac[1:], strict_rhs[1:], strict=True):
-        a, null, _ = strict_level(a, null, jac, rhs, scale)
+    a, null, rank = strict_level(start, None, strict_jac[0], strict_rhs[0], scale, eps[0])
+    for jac, rhs, e in zip(strict_jac[1:], strict_rhs[1:], eps[1:], strict=True):
+        a, null, _ = strict_level(a, null, jac, rhs, scale, e)
     has_posture = bool(len(rows.post_rhs))
     a, null, k, w = best_effort_level(a, null, rows.low_jac, rows.low_rhs, scale, params.sr_k0,
                                       params.sr_w0, need_null=has_posture)
@@ -332,7 +344,7 @@ def _add_limits(ws: Workspace, a: np.ndarray, lo: np.ndarray, hi: np.ndarray,
 def _check(ws: Workspace, params: SolverParams, q, v, a, polygon, mu, com, vcom) -> Check:
     base = pin.rnea(ws.model, ws.dyn, q, v, a)[:6]
     return check(_world_wrench(ws, base), polygon, mu, com, vcom, params.capture_margin,
-                 params.ground_z, check_capture=params.capture)
+                 params.ground_z, check_capture=params.capture, zmp_margin=params.zmp_margin)
 
 
 def _correct(ws: Workspace, params: SolverParams, q, v, chk: Check, polygon, mu, com,

@@ -12,3 +12,8 @@ velocity_unit_rpm: 0.111
 max_speed_rpm: 59
 stall_torque_nm: 1.5
 nominal_voltage: 12.0
+# Simulation (robotd/bus/sim), documented approximations, not datasheet figures:
+# reflected rotor inertia, and the position error at which the default position gain drives the
+# motor at full PWM (gear 254; compliance slope 32 (32 ticks of 0.29°)).
+sim_armature_kgm2: 0.01
+sim_saturation_error_deg: 9.4

@@ -12,3 +12,8 @@ velocity_unit_rpm: 0.114
 max_speed_rpm: 55
 stall_torque_nm: 2.5
 nominal_voltage: 12.0
+# Simulation (robotd/bus/sim), documented approximations, not datasheet figures:
+# reflected rotor inertia, and the position error at which the default position gain drives the
+# motor at full PWM (gear 193; P gain 32 (KPP = P/8, PWM 1023)).
+sim_armature_kgm2: 0.01
+sim_saturation_error_deg: 22.5

@@ -12,3 +12,8 @@ velocity_unit_rpm: 0.229
 max_speed_rpm: 63
 stall_torque_nm: 6.0
 nominal_voltage: 12.0
+# Simulation (robotd/bus/sim), documented approximations, not datasheet figures:
+# reflected rotor inertia, and the position error at which the default position gain drives the
+# motor at full PWM (gear 200; default P gain 850).
+sim_armature_kgm2: 0.02
+sim_saturation_error_deg: 11.8

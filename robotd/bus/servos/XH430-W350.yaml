@@ -12,3 +12,8 @@ velocity_unit_rpm: 0.229
 max_speed_rpm: 46
 stall_torque_nm: 3.4
 nominal_voltage: 12.0
+# Simulation (robotd/bus/sim), documented approximations, not datasheet figures:
+# reflected rotor inertia, and the position error at which the default position gain drives the
+# motor at full PWM (as the XM430-W350 (same motor and gear); default P gain 800).
+sim_armature_kgm2: 0.045
+sim_saturation_error_deg: 12.4

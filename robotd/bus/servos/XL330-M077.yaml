@@ -12,3 +12,8 @@ velocity_unit_rpm: 0.229
 max_speed_rpm: 383
 stall_torque_nm: 0.228
 nominal_voltage: 5.0
+# Simulation (robotd/bus/sim), documented approximations, not datasheet figures:
+# reflected rotor inertia, and the position error at which the default position gain drives the
+# motor at full PWM (XL330-M288's figure × (77.3/288.4)²; default P gain 400).
+sim_armature_kgm2: 0.0004
+sim_saturation_error_deg: 24.9

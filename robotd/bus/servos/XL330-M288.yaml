@@ -12,3 +12,8 @@ velocity_unit_rpm: 0.229
 max_speed_rpm: 103
 stall_torque_nm: 0.52
 nominal_voltage: 5.0
+# Simulation (robotd/bus/sim), documented approximations, not datasheet figures:
+# reflected rotor inertia, and the position error at which the default position gain drives the
+# motor at full PWM (coreless motor, gear 288.4; default P gain 400).
+sim_armature_kgm2: 0.005
+sim_saturation_error_deg: 24.9

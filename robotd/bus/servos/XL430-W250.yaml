@@ -14,3 +14,8 @@ stall_torque_nm: 1.5
 nominal_voltage: 12.0
 absent_items: [current_limit, goal_current]
 renamed_items: {present_current: present_load}
+# Simulation (robotd/bus/sim), documented approximations, not datasheet figures:
+# reflected rotor inertia, and the position error at which the default position gain drives the
+# motor at full PWM (smaller motor, gear 258.5; default P gain 640).
+sim_armature_kgm2: 0.012
+sim_saturation_error_deg: 15.6

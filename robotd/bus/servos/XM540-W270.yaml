@@ -12,3 +12,8 @@ velocity_unit_rpm: 0.229
 max_speed_rpm: 30
 stall_torque_nm: 10.6
 nominal_voltage: 12.0
+# Simulation (robotd/bus/sim), documented approximations, not datasheet figures:
+# reflected rotor inertia, and the position error at which the default position gain drives the
+# motor at full PWM (larger motor, gear 272.5; default P gain 800).
+sim_armature_kgm2: 0.06
+sim_saturation_error_deg: 12.4

@@ -1,0 +1,70 @@
+"""Whole planned motions, measured independently: every shipped choreography through `generate`
+(consistent and `--no-consistency`), then the ZMP, its margin and the soles recomputed from
+(q, v, θ̈) alone with a fresh Pinocchio data and `pin.rnea`.
+
+Prints one JSON line: {choreography: {"consistent": {...}, "no_consistency": {...}}} with
+feet drift (largest sole-corner displacement, mm), min ZMP margin (mm), |ZMP − rnea ZMP| max (mm),
+valid/ticks, corrected ticks, final error of each track (mm or mrad), max |θ̈| and clamp events.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from robotd.choreography import load_choreography
+from robotd.generate import generate
+from robotd.geometry import convex_hull
+from robotd.model import load_robot
+from robotd.model.robot import sole_corners
+from robotd.solver import SolverParams
+from robotd.solver.consistency import signed_margin
+
+ROOT = Path(__file__).resolve().parents[1] / "configs"
+
+
+def independent(robot, rec) -> dict:
+    model = robot.model
+    data = model.createData()
+    zmp_err, margins, corners0, drift = [], [], None, 0.0
+    active = [c for c in robot.contacts if c.active]
+    for q, v, a, zmp in zip(rec["q"], rec["v"], rec["a"], rec["zmp"], strict=True):
+        tau = pin.rnea(model, data, q, v, a)
+        pin.framesForwardKinematics(model, data, q)
+        f = data.oMi[1].act(pin.Force(tau[:6])).vector
+        mine = np.array([-f[4] / f[2], f[3] / f[2]])
+        zmp_err.append(float(np.abs(mine - zmp).max()))
+        corners = np.vstack([sole_corners(data, c) for c in active])
+        corners0 = corners if corners0 is None else corners0
+        drift = max(drift, float(np.linalg.norm(corners - corners0, axis=1).max()))
+        margins.append(signed_margin(convex_hull(corners[:, :2]), mine))
+    return {"drift_mm": 1e3 * drift, "min_zmp_margin_mm": 1e3 * min(margins),
+            "zmp_vs_rnea_mm": 1e3 * max(zmp_err)}
+
+
+def measure(config: str, choreo: str, consistency: bool) -> dict:
+    robot = load_robot(ROOT / config)
+    c = load_choreography(ROOT / "choreography" / f"{choreo}.yaml", robot)
+    rec = generate(robot, c, SolverParams.from_robot(robot, consistency=consistency))
+    out = independent(robot, rec)
+    contacts = {x.name for x in robot.contacts}
+    names = list(rec["track_names"])
+    out.update(valid=f"{int(rec['valid'].sum())}/{len(rec['valid'])}",
+               corrected=int(rec["corrected"].sum()),
+               final_error={n: 1e3 * float(rec["track_error"][-1, i])
+                            for i, n in enumerate(names) if n not in contacts},
+               max_abs_acc=float(np.abs(rec["a"]).max()), clamped=int(rec["clamped"].sum()))
+    return {k: (round(v, 3) if isinstance(v, float) else
+                {n: round(e, 2) for n, e in v.items()} if isinstance(v, dict) else v)
+            for k, v in out.items()}
+
+
+if __name__ == "__main__":
+    cases = {f.stem: ("human34.yaml" if f.stem.startswith("human34") else "op3.yaml", f.stem)
+             for f in sorted((ROOT / "choreography").glob("*.yaml"))}
+    print(json.dumps({name: {"consistent": measure(cfg, ch, True),
+                             "no_consistency": measure(cfg, ch, False)}
+                      for name, (cfg, ch) in cases.items()}))

@@ -1,0 +1,18 @@
+# OP3: the right hand forward and down over 1 s (a pick from a low table), both feet down, head
+# kept level.
+name: op3_reach_right
+hold: 1.5
+tracks:
+  right_hand:
+    target: r_hand
+    kind: position
+    values: relative
+    keyframes:
+      - [0.0, [0.0, 0.0, 0.0]]
+      - [1.0, [0.06, 0.0, -0.03]]
+  head_level:
+    target: head
+    kind: orientation
+    weight: 0.5
+    keyframes:
+      - [0.0, [0.0, 0.0, 0.0]]

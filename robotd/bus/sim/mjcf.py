@@ -1,0 +1,185 @@
+"""An MJCF model built from the robot config itself, so every config can be simulated.
+
+- Bodies, inertias and joints come from the Pinocchio model (joint placements, axes, link
+  inertias with fixed children merged, exactly what the solver uses). Links without mass (the
+  intermediate links of multi-DoF joints) get 0.1 g and a tiny inertia: MuJoCo needs moving
+  bodies to have some, and the servos' armature dominates them anyway.
+- Soles: a box for a rectangular contact polygon (four corner contacts), otherwise a small sphere
+  at each corner, so the simulated support polygon is the configured one. Only soles collide, and
+  only with the floor (the config has no other geometry).
+- One position actuator per servo: torque = clip(kp (goal − q), ±stall torque), plus joint
+  damping stall torque / no-load speed (a DC motor's back-EMF: its torque falls linearly to zero
+  at the no-load speed), the rotor's reflected inertia as armature and some dry friction. The
+  figures come from the servo model (see `actuator_figures`); `sim.actuator` overrides them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+import pinocchio as pin
+
+from robotd.model.robot import Joint, Robot
+
+MIN_MASS = 1e-4  # kg given to massless links
+MIN_INERTIA = 1e-8  # kg·m²
+SOLE_THICKNESS = 0.004  # m of the sole boxes (above the sole plane)
+CORNER_RADIUS = 0.002  # m of the corner spheres of non-rectangular soles
+FLOOR = "floor"
+
+
+@dataclass(frozen=True)
+class ActuatorFigures:
+    """A simulated servo, SI units."""
+
+    kp: float  # N·m/rad
+    torque: float  # N·m, limit of the position actuator
+    damping: float  # N·m·s/rad
+    armature: float  # kg·m²
+    frictionloss: float  # N·m
+
+
+def actuator_figures(robot: Robot, joint: Joint) -> ActuatorFigures:
+    """The servo model's figures (ServoModel.sim_kp, sim_damping, sim_armature) with the config's
+    `sim.actuator` overrides, and over those its `sim.joints` ones for this joint."""
+    servo, sim = joint.servo, robot.config.sim
+    values = {"kp": servo.sim_kp, "torque": servo.stall_torque_nm, "damping": servo.sim_damping,
+              "armature": servo.sim_armature, "frictionloss": 0.0075 * servo.stall_torque_nm}
+    for over in (sim.actuator, sim.joints.get(joint.name)):
+        if over is not None:
+            values.update({k: getattr(over, k) for k in values if getattr(over, k) is not None})
+    return ActuatorFigures(**values)
+
+
+def _v(x) -> str:
+    return " ".join(f"{float(a):.9g}" for a in np.ravel(x))
+
+
+def _quat(rotation: np.ndarray) -> str:
+    q = pin.Quaternion(rotation)
+    return _v([q.w, q.x, q.y, q.z])
+
+
+def _axis(jmodel) -> tuple[str, np.ndarray] | None:
+    name = jmodel.shortname()
+    if name in ("JointModelRX", "JointModelRY", "JointModelRZ"):
+        return "hinge", np.eye(3)["XYZ".index(name[-1])]
+    if name in ("JointModelPX", "JointModelPY", "JointModelPZ"):
+        return "slide", np.eye(3)["XYZ".index(name[-1])]
+    if name == "JointModelRevoluteUnaligned":
+        return "hinge", np.asarray(jmodel.extract().axis)
+    if name == "JointModelPrismaticUnaligned":
+        return "slide", np.asarray(jmodel.extract().axis)
+    return None
+
+
+def _is_rectangle(poly: np.ndarray) -> bool:
+    if len(poly) != 4:
+        return False
+    lo, hi = poly.min(axis=0), poly.max(axis=0)
+    return bool(all(np.min(np.abs(poly - c).sum(axis=1)) < 1e-9
+                    for c in ([lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]])))
+
+
+def _sole_geoms(robot: Robot, jid: int, pad: str) -> list[str]:
+    model, out = robot.model, []
+    for c in robot.contacts:
+        frame = model.frames[c.frame_id]
+        if frame.parentJoint != jid:
+            continue
+        placement = frame.placement
+        rot = placement.rotation
+        attrs = (f'contype="2" conaffinity="1" friction="{c.mu:g} 0.005 0.0001" mass="0" '
+                 'solref="0.004 1" '
+                 f'rgba="0.8 0.5 0.2 1"')
+        if _is_rectangle(c.polygon):
+            lo, hi = c.polygon.min(axis=0), c.polygon.max(axis=0)
+            centre = placement.act(np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2,
+                                             SOLE_THICKNESS / 2]))
+            half = [(hi[0] - lo[0]) / 2, (hi[1] - lo[1]) / 2, SOLE_THICKNESS / 2]
+            out.append(f'{pad}<geom name={quoteattr("sole_" + c.name)} type="box" '
+                       f'pos="{_v(centre)}" quat="{_quat(rot)}" size="{_v(half)}" {attrs}/>')
+        else:
+            for k, (x, y) in enumerate(c.polygon):
+                p = placement.act(np.array([x, y, CORNER_RADIUS]))
+                out.append(f'{pad}<geom name={quoteattr(f"sole_{c.name}_{k}")} type="sphere" '
+                           f'pos="{_v(p)}" size="{CORNER_RADIUS:g}" {attrs}/>')
+        out.append(f'{pad}<site name={quoteattr("sole_" + c.name)} '
+                   f'pos="{_v(placement.translation)}" quat="{_quat(rot)}" size="0.005"/>')
+    return out
+
+
+def build_mjcf(robot: Robot) -> str:
+    """The MJCF text of `robot` standing on a floor at z = 0."""
+    model, sim = robot.model, robot.config.sim
+    servo_joints = {j.name: j for j in robot.joints if j.servo is not None}
+    children: dict[int, list[int]] = {}
+    for jid in range(1, model.njoints):
+        children.setdefault(model.parents[jid], []).append(jid)
+
+    def body(jid: int, depth: int) -> list[str]:
+        pad = "  " * depth
+        name = model.names[jid]
+        placement = model.jointPlacements[jid]
+        inertia = model.inertias[jid]
+        mass = max(float(inertia.mass), MIN_MASS)
+        i3 = np.array(inertia.inertia)
+        full = [max(i3[0, 0], MIN_INERTIA), max(i3[1, 1], MIN_INERTIA), max(i3[2, 2], MIN_INERTIA),
+                i3[0, 1], i3[0, 2], i3[1, 2]]
+        lines = [f'{pad}<body name={quoteattr(name)} pos="{_v(placement.translation)}" '
+                 f'quat="{_quat(placement.rotation)}">',
+                 f'{pad}  <inertial pos="{_v(inertia.lever)}" mass="{mass:.9g}" '
+                 f'fullinertia="{_v(full)}"/>']
+        jtype = model.joints[jid].shortname()
+        if jtype == "JointModelFreeFlyer":
+            lines.append(f'{pad}  <freejoint name={quoteattr(name)}/>')
+        else:
+            kind = _axis(model.joints[jid])
+            if kind is None:
+                raise ValueError(f"joint {name}: {jtype} cannot be simulated")
+            attrs = ""
+            if name in servo_joints:
+                f = actuator_figures(robot, servo_joints[name])
+                attrs = (f' damping="{f.damping:.6g}" armature="{f.armature:.6g}" '
+                         f'frictionloss="{f.frictionloss:.6g}"')
+            lines.append(f'{pad}  <joint name={quoteattr(name)} type="{kind[0]}" '
+                         f'axis="{_v(kind[1])}"{attrs}/>')
+        lines += _sole_geoms(robot, jid, pad + "  ")
+        for child in children.get(jid, []):
+            lines += body(child, depth + 1)
+        lines.append(f"{pad}</body>")
+        return lines
+
+    roots = children.get(0, [])
+    tree: list[str] = []
+    for jid in roots:
+        tree += body(jid, 2)
+    if robot.fixed_base:  # bodies on the universe joint: soles of a fixed robot, if any
+        tree = _sole_geoms(robot, 0, "    ") + tree
+    actuators = []
+    for j in robot.joints:
+        if j.servo is None:
+            continue
+        f = actuator_figures(robot, j)
+        actuators.append(f'    <position name={quoteattr(j.name)} joint={quoteattr(j.name)} '
+                         f'kp="{f.kp:.6g}" forcelimited="true" '
+                         f'forcerange="{-f.torque:.6g} {f.torque:.6g}"/>')
+    mu = min([c.mu for c in robot.contacts], default=1.0)  # MuJoCo takes the larger: the sole's
+    return "\n".join([
+        f'<mujoco model={quoteattr(robot.name)}>',
+        '  <compiler angle="radian" autolimits="true"/>',
+        f'  <option timestep="{sim.timestep:g}" integrator="implicitfast" cone="elliptic" '
+        'impratio="10"/>',
+        '  <visual><global offwidth="1280" offheight="720"/></visual>',
+        '  <worldbody>',
+        '    <light pos="0 0 3" dir="0 0 -1" directional="true"/>',
+        f'    <geom name="{FLOOR}" type="plane" size="0 0 0.05" contype="1" conaffinity="2" '
+        f'friction="{mu:g} 0.005 0.0001" rgba="0.3 0.35 0.4 1"/>',
+        *tree,
+        '  </worldbody>',
+        '  <actuator>',
+        *actuators,
+        '  </actuator>',
+        '</mujoco>', ""])
