@@ -6,11 +6,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from robotd.choreography import Choreography
 from robotd.model.robot import Robot
 from robotd.solver import Solution, SolverParams, State, Workspace, integrate, solve
-from robotd.solver.tracks import ComTrack, ContactTrack, Gains, PostureTrack, Track
+from robotd.solver.tracks import (
+    ComTrack,
+    ContactTrack,
+    FrameOrientationTrack,
+    FramePoseTrack,
+    Gains,
+    PostureTrack,
+    Track,
+)
 
 
 @dataclass
@@ -22,21 +31,40 @@ class Tick:
     clamped: np.ndarray  # joints the clamp acted on
 
 
+def _base_frame(robot: Robot) -> int:
+    """The body frame of the free-flyer's link (the pelvis or trunk)."""
+    model = robot.model
+    return next(i for i, f in enumerate(model.frames)
+                if f.parentJoint == 1 and f.type == pin.FrameType.BODY)
+
+
 def default_tracks(robot: Robot, tracks: list[Track]) -> list[Track]:
     """The balance tracks METHOD.md calls for, unless the choreography has its own: the horizontal
-    CoM held where it starts (free-floating robots), and a posture level toward the start pose."""
+    CoM held where it starts (free-floating robots), the base link's pitch and yaw held where
+    they start (free-floating robots, weight `balance.base_weight`: otherwise the one part of the
+    pose nothing holds, so a long reach folds the figure by turning its pelvis over, and a
+    spinning base races the hip joints to their speed limits), and a posture level toward the
+    start pose."""
     out = []
     c = robot.config.control
     kinds = {type(t) for t in tracks}
+    posture_gains = Gains(c.gains.posture.kp, c.gains.posture.kd)
     if not robot.fixed_base and ComTrack not in kinds:
         out.append(ComTrack("balance_com", horizontal=True, weight=c.balance.com_weight,
                             gains=Gains(c.gains.com.kp, c.gains.com.kd)))
+    base = None if robot.fixed_base or not c.balance.base_weight else _base_frame(robot)
+    if base is not None and not any(isinstance(t, FrameOrientationTrack | FramePoseTrack)
+                                    and t.frame_id == base for t in tracks):
+        # Pitch and yaw only: a base's roll is often fixed by other tracks already (a head kept
+        # level on a robot without a neck roll), and two tracks on one freedom would leave the
+        # track level rank deficient.
+        out.append(FrameOrientationTrack("base_level", base, weight=c.balance.base_weight,
+                                         gains=posture_gains, axes=(1, 2)))
     if not any(isinstance(t, PostureTrack) and t.priority == "posture" for t in tracks):
         ws_idx = [(j.idx_q, j.idx_v) for j in robot.joints]
         out.append(PostureTrack("posture", [i for i, _ in ws_idx], [i for _, i in ws_idx],
                                 robot.model.nv, priority="posture",
-                                weight=c.balance.posture_weight,
-                                gains=Gains(c.gains.posture.kp, c.gains.posture.kd)))
+                                weight=c.balance.posture_weight, gains=posture_gains))
     return out
 
 

@@ -207,7 +207,8 @@ def test_stacked_levels_equal_the_levels_one_by_one(robots, robot, choreo):
         rows = _solve_mod._rows(ws, kin, t, motion.tracks, contacts, {})
         _, _, scale = _solve_mod.joint_box(ws, q, v, params)
         start = -params.nullspace_damping * scale * scale * v
-        limits = {j: 0.1 * j for j in range(0, len(ws.idx_v), 7)} if i % 2 else {}
+        elbows = [j for j, n in enumerate(ws.names) if n.endswith(("_el", "_elbow"))]
+        limits = {j: 0.5 for j in elbows} if i % 2 else {}
         strict_jac = [rows.strict_jac] + ([ws.eye_rows[list(limits)]] if limits else [])
         strict_rhs = [rows.strict_rhs] + ([np.array(list(limits.values()))] if limits else [])
         eps = [1e-2] * len(strict_jac)

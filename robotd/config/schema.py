@@ -119,6 +119,8 @@ class GainsSpec:
 @dataclass
 class BalanceSpec:
     com_weight: float = spec(3.0, ge=0, doc="weight of the horizontal CoM track (hand = 1)")
+    base_weight: float = spec(0.3, ge=0, doc="weight of the base link's pitch and yaw, held where "
+                                             "they start (track level; 0: not held)")
     posture_weight: float = spec(0.2, ge=0, doc="weight of the posture level")
     zmp_margin: float = spec(0.015, unit="m", ge=0, le=0.5,
                              doc="ZMP kept this far inside the support polygon (corrected when "

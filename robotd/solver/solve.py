@@ -239,10 +239,15 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
         # back its part in their row space, which leaves exactly N₁ of it (see stacked_levels).
         damp = scale * scale * v
         start = offset - params.nullspace_damping * damp
+        best = None
         for _ in range(params.limit_iterations + 1):
-            a, k, w, rank = _levels(ws, rows, limits, extra, start, scale, params)
-            if not _add_limits(ws, a, lo, hi, limits):
+            result = _levels(ws, rows, limits, extra, start, scale, params)
+            if best is not None and _contact_residual(rows, result[0]) > 1e-6:
+                break  # these range rows and the contacts cannot all hold: the contacts win
+            best = result
+            if not _add_limits(ws, result[0], lo, hi, limits):
                 break
+        a, k, w, rank = best
         # Last resort when the rows could not all be met: no joint is ever asked for more than
         # max_acceleration. (Range rows that conflict with the contacts give way to them; the
         # integrator's clamp is then the net.)
@@ -325,20 +330,32 @@ def _levels_one_by_one(ws: Workspace, rows: _Rows, strict_jac: list, strict_rhs:
     return a, k, w, rank
 
 
+def _contact_residual(rows: _Rows, a: np.ndarray) -> float:
+    """Largest violation of the strict contact (and user-strict) rows by θ̈."""
+    if not len(rows.strict_rhs):
+        return 0.0
+    return float(np.abs(rows.strict_jac @ a - rows.strict_rhs).max())
+
+
 def _add_limits(ws: Workspace, a: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                limits: dict[int, float]) -> bool:
-    """Add a strict row θ̈_j = bound for each joint whose θ̈_j leaves its interval (an active set
-    over the box of `joint_box`). True when rows were added."""
+                limits: dict[int, float], per_pass: int = 3) -> bool:
+    """Add strict rows θ̈_j = bound for the joints whose θ̈_j leaves its interval furthest (an
+    active set over the box of `joint_box`), at most `per_pass` at a time: the levels are solved
+    again with them before the next ones are judged, because fixing one joint often brings the
+    others back inside, and fixing all violators at once can ask the contacts for the impossible.
+    True when rows were added."""
     aj = a[ws.idx_v]
-    out = (aj < lo - 1e-9) | (aj > hi + 1e-9)
-    if not out.any():
+    excess = np.maximum(aj - hi, lo - aj)
+    if not excess.max(initial=0.0) > 1e-9:
         return False
-    added = False
-    for i in np.flatnonzero(out).tolist():
+    added = 0
+    for i in np.argsort(-excess).tolist():
+        if excess[i] <= 1e-9 or added == per_pass:
+            break
         if i not in limits:
             limits[i] = float(hi[i] if aj[i] > hi[i] else lo[i])
-            added = True
-    return added
+            added += 1
+    return added > 0
 
 
 def _check(ws: Workspace, params: SolverParams, q, v, a, polygon, mu, com, vcom) -> Check:

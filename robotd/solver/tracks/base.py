@@ -112,15 +112,19 @@ class Track(ABC):
 
     def feedback(self, target: Sample, rate: np.ndarray, error: np.ndarray, sq: float,
                  drift: np.ndarray | None = None) -> np.ndarray:
-        """r̈_ref (− J̇v when `drift` is given), with `sq` = |error|²."""
+        """r̈_ref (− J̇v when `drift` is given), with `sq` = |error|².
+
+        A target further than `max_error` is not being followed any more: the error is clipped
+        and the target's own velocity and acceleration are left out, so the track pulls toward it
+        with a bounded acceleration and damps its speed instead of racing after a target it
+        cannot reach (which would drive the rest of the body ever faster to keep up)."""
         g = self.gains
         limit = self.max_error
-        if sq > limit * limit:
-            error = self.clip_error(error)
-        out = g.kp * error - g.kd * rate
+        out = g.kp * error if sq <= limit * limit else g.kp * self.clip_error(error)
+        out -= g.kd * rate
         if drift is not None:
             out -= drift
-        if target.moving:
+        if target.moving and sq <= limit * limit:
             out += target.acceleration + g.kd * target.velocity
         return out
 

@@ -21,9 +21,20 @@ _H = 1e-3  # s, step of the numerical derivative of the target
 
 
 class FrameOrientationTrack(FrameTrack):
+    """`axes` (world x, y, z as 0, 1, 2) limits the rows to some components of the orientation
+    error, e.g. (1, 2): pitch and yaw held, roll free."""
+
     dim = 3
     rows = slice(3, 6)
     max_error = 0.5  # rad
+
+    def __init__(self, name: str, frame_id: int, trajectory=None, *,
+                 axes: tuple[int, ...] = (0, 1, 2), **kw):
+        super().__init__(name, frame_id, trajectory, **kw)
+        self.axes = np.asarray(axes, dtype=int)
+        self.full = len(self.axes) == 3
+        if not self.full:
+            self.rows = 3 + self.axes
 
     def compute_value(self, kin: Kinematics) -> np.ndarray:
         return kin.placement(self.frame_id).rotation
@@ -52,12 +63,20 @@ class FrameOrientationTrack(FrameTrack):
         return Sample(r1, 0.5 * (w_back + w_fwd), (w_fwd - w_back) / _H)
 
     def compute_error(self, kin: Kinematics, target: Sample) -> np.ndarray:
-        return pin.log3(target.value @ self.compute_value(kin).T)
+        error = pin.log3(target.value @ self.compute_value(kin).T)
+        return error if self.full else error[self.axes]
 
     def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
         """The generic row, written out."""
         jac, twist, drift = kin.frame(self.frame_id)
         target = self.target(t)
         error = pin.log3(target.value @ kin.data.oMf[self.frame_id].rotation.T)
+        if self.full:
+            sq = float(error @ error)
+            return jac[3:], self.feedback(target, twist[3:], error, sq, drift[3:]), math.sqrt(sq)
+        rows, error = self.rows, error[self.axes]
         sq = float(error @ error)
-        return jac[3:], self.feedback(target, twist[3:], error, sq, drift[3:]), math.sqrt(sq)
+        ff = target if not target.moving else Sample(target.value, target.velocity[self.axes],
+                                                     target.acceleration[self.axes])
+        return jac[rows], self.feedback(ff, twist[rows], error, sq, drift[rows]), math.sqrt(sq)
+
