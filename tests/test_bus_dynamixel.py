@@ -94,18 +94,6 @@ def test_hardware_error_detected_and_cleared_by_reboot(op3):
     assert bus.hardware_error(12) == [] and not bus.read_present().alerts
 
 
-def test_goals_must_be_finite_and_in_range(op3):
-    _, bus = in_process(op3)
-    goals = np.array([(j.lower + j.upper) / 2 for j in bus.joints])
-    bad = goals.copy()
-    bad[3] = np.nan
-    with pytest.raises(ValueError):
-        bus.write_goals(bad)
-    bad[3] = bus.joints[3].upper + 0.1
-    with pytest.raises(ValueError):
-        bus.write_goals(bad)
-
-
 def test_protocol_1_bus_reads_servo_by_servo(tmp_path):
     cfg = tmp_path / "ax.yaml"
     cfg.write_text("""

@@ -41,7 +41,8 @@ BACKENDS = {"dynamixel+mock": _dynamixel_on_mock, "sim": lambda robot: SimBus(ro
 @pytest.mark.parametrize("backend", list(BACKENDS))
 def test_bus_contract(op3, backend):
     """What the daemon relies on, identical for every backend: models by id, complete reads,
-    refused goals, goals followed with torque on, reboot and hardware errors."""
+    refused goals (non-finite or outside the configured range: nothing like that ever reaches a
+    servo), goals followed with torque on, reboot and hardware errors."""
     bus = BACKENDS[backend](op3)
     bus.open()
     try:
