@@ -298,3 +298,20 @@ def test_line_numbers_point_at_the_key(tmp_path):
     assert info.value.lines == [
         f"{path}:{expected}: joints.r_knee.range: range not ordered "
         "(got [0.0, -2.3], expected [min, max], min < max)"]
+
+
+def test_sim_mjcf_must_exist(tmp_path, mini):
+    mini["sim"] = {"mjcf": "nowhere/scene.xml"}
+    only(problems(tmp_path, mini), "sim.mjcf", "file not found", "nowhere/scene.xml")
+
+
+def test_sim_joint_overrides_name_configured_joints(tmp_path, mini):
+    mini["sim"] = {"joints": {"l_knee": {"kp": 10.0}}}
+    only(problems(tmp_path, mini), "sim.joints.l_knee", "not a configured joint")
+
+
+def test_sim_actuator_figures_are_bounded(tmp_path, mini):
+    mini["sim"] = {"actuator": {"kp": -5}}
+    only(problems(tmp_path, mini), "sim.actuator.kp", "-5")
+    mini["sim"] = {"timestep": 0.5}
+    only(problems(tmp_path, mini), "sim.timestep", "0.5")

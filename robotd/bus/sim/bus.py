@@ -79,9 +79,8 @@ class SimBus(Bus):
         if not self._pending:
             raise BusError("collect_present without a request")
         self._pending = False
-        t = self._now()
+        self._now()
         positions = self._quantise(self.world.positions())
-        servos = {}
         if self._extended:
             vel, tau = self.world.velocities(), self.world.torques()
             servos = {j.id: ServoState(j.id, j.name, float(positions[k]), float(vel[k]),
@@ -90,7 +89,7 @@ class SimBus(Bus):
         else:
             servos = {j.id: ServoState(j.id, j.name, float(positions[k]))
                       for k, j in enumerate(self.joints)}
-        return Present(self.clock.now() if t >= 0 else t, positions, servos, [], "simulation")
+        return Present(self.clock.now(), positions, servos, [], "simulation")
 
     def write_goals(self, angles: np.ndarray) -> None:
         angles = np.asarray(angles, dtype=float)
