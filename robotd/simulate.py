@@ -71,7 +71,6 @@ class SimProbe:
                 self.world.model.opt.timestep))
         return rec
 
-
     def _track_errors(self, rec: Recording) -> np.ndarray:
         """|r_d − r| of every choreography track measured on the simulated robot (its base pose
         and joint angles through the same kinematics); NaN for contacts (see foot_slip)."""
