@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +40,8 @@ class Trajectory:
         self._first = Sample(first, zero, zero, moving=False)
         self._last = Sample(last, zero, zero, moving=False)
         self._t_first, self._t_last = float(t[0]), float(t[-1])
+        self._t_list = t.tolist()
+        self._dx = np.diff(x, axis=0)
         rest = [(1, np.zeros(self.dim)), (2, np.zeros(self.dim))]
         self._spline = (make_interp_spline(t, x, k=5, bc_type=(rest, rest), axis=0)
                         if interpolation == "spline" and len(t) >= 2 else None)
@@ -62,17 +65,17 @@ class Trajectory:
             return self._first
         if t >= self._t_last:
             return self._last
-        times, values = self.times, self.values
+        values = self.values
         if self._spline is not None:
             s = self._spline
             return Sample(s(t), s(t, nu=1), s(t, nu=2))
-        i = int(np.searchsorted(times, t, side="right")) - 1
-        t0, t1 = times[i], times[i + 1]
-        h = t1 - t0
+        i = bisect.bisect_right(self._t_list, t) - 1
+        t0 = self._t_list[i]
+        h = self._t_list[i + 1] - t0
         s = (t - t0) / h
-        # Minimum-jerk blend: 10 s³ − 15 s⁴ + 6 s⁵ and its derivatives.
-        b = s**3 * (10 - 15 * s + 6 * s**2)
-        db = 30 * s**2 * (1 - s) ** 2 / h
-        ddb = 60 * s * (1 - s) * (1 - 2 * s) / h**2
-        dx = values[i + 1] - values[i]
-        return Sample(values[i] + b * dx, db * dx, ddb * dx)
+        # Minimum-jerk blend: 10 s³ − 15 s⁴ + 6 s⁵ and its derivatives, all three at once.
+        blend = np.array([s**3 * (10 - 15 * s + 6 * s * s), 30 * s * s * (1 - s) ** 2 / h,
+                          60 * s * (1 - s) * (1 - 2 * s) / (h * h)])
+        out = np.multiply.outer(blend, self._dx[i])
+        out[0] += values[i]
+        return Sample(out[0], out[1], out[2])
