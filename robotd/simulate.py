@@ -34,6 +34,7 @@ class SimProbe:
         self.samples: list[SimSample] = []
         self.present: list[np.ndarray] = []
         self.active: list[list[bool]] = []
+        self._idx_q = np.array([j.idx_q for j in world.joints], dtype=int)
 
     def __call__(self, tick, q: np.ndarray, v: np.ndarray) -> None:
         motion = self.daemon.motion
@@ -45,7 +46,7 @@ class SimProbe:
         q_sim = self.daemon.robot.q0.copy()
         if not self.daemon.robot.fixed_base:
             q_sim[:7] = sample.base_pose
-        q_sim[[j.idx_q for j in self.world.joints]] = self.world.positions()
+        q_sim[self._idx_q] = self.world.positions()
         self.present.append(q_sim)
         self.active.append([c.name in motion.contacts for c in self.world.robot.contacts])
 

@@ -212,7 +212,7 @@ def test_stacked_levels_equal_the_levels_one_by_one(robots, robot, choreo):
         strict_jac = [rows.strict_jac] + ([ws.eye_rows[list(limits)]] if limits else [])
         strict_rhs = [rows.strict_rhs] + ([np.array(list(limits.values()))] if limits else [])
         eps = [1e-2] * len(strict_jac)
-        ref = _solve_mod._levels_one_by_one(ws, rows, strict_jac, strict_rhs, eps, start, scale,
+        ref = _solve_mod._levels_one_by_one(rows, strict_jac, strict_rhs, eps, start, scale,
                                             params)
         jac = np.concatenate(strict_jac + [rows.low_jac, rows.post_jac])
         rhs = np.concatenate(strict_rhs + [rows.low_rhs, rows.post_rhs])

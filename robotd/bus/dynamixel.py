@@ -25,6 +25,7 @@ import numpy as np
 import serial
 
 from robotd.bus.base import Bus, BusError, BusGone, Present, ServoState
+from robotd.bus.goals import JointTicks
 from robotd.bus.servo_model import servo_model_by_number
 from robotd.model.robot import Joint
 
@@ -129,16 +130,7 @@ class DynamixelBus(Bus):
         if not self.uniform:
             log.info("servo models with different tables on one bus (%s): bulk reads",
                      ", ".join(sorted(models)))
-        js = self.joints  # the rad → ticks conversion of every joint, as arrays
-        self._conv = {
-            "centre": np.array([j.servo.center_ticks for j in js], dtype=float),
-            "direction": np.array([j.direction for j in js], dtype=float),
-            "offset": np.array([j.offset for j in js]),
-            "per_rad": np.array([j.servo.ticks_per_rad for j in js]),
-            "tmin": np.array([j.servo.position_min_ticks for j in js]),
-            "tmax": np.array([j.servo.position_max_ticks for j in js]),
-            "lower": np.array([j.lower for j in js]) - 1e-9,
-            "upper": np.array([j.upper for j in js]) + 1e-9}
+        self._conv = JointTicks(self.joints)
         self._goals: sdk.GroupSyncWrite | None = None  # one Sync Write group per open port
         self._pending: str | None = None
         self._extended = False
@@ -393,25 +385,10 @@ class DynamixelBus(Bus):
         return Present(time.monotonic(), positions, servos, missing, method)
 
     # --- writes -------------------------------------------------------------------------------
-    def _ticks(self, angles: np.ndarray) -> np.ndarray:
-        """Goal ticks of every joint at once (rounded, inside each servo's position range)."""
-        c = self._conv
-        raw = np.rint(c["centre"] + c["direction"] * (angles - c["offset"]) * c["per_rad"])
-        return np.clip(raw, c["tmin"], c["tmax"]).astype(np.int64)
-
     def write_goals(self, angles: np.ndarray) -> None:
         """One Sync Write of every goal. Refuses (ValueError) anything non-finite or outside the
         configured ranges: nothing like that ever reaches a servo."""
-        angles = np.asarray(angles, dtype=float)
-        c = self._conv
-        if angles.shape != (len(self.joints),) or not np.all(np.isfinite(angles)):
-            raise ValueError(f"goals must be {len(self.joints)} finite angles")
-        bad = np.flatnonzero((angles < c["lower"]) | (angles > c["upper"]))
-        if len(bad):
-            j = self.joints[bad[0]]
-            raise ValueError(f"goal {angles[bad[0]]:.4f} rad for {j.name} outside "
-                             f"[{j.lower}, {j.upper}]")
-        ticks = self._ticks(angles)
+        ticks = self._conv.ticks(self._conv.checked(angles))
         if not self.uniform:
             for j, t in zip(self.joints, ticks.tolist(), strict=True):
                 self._write(j.id, "goal_position", t)

@@ -93,10 +93,6 @@ class Check:
         return not self.failed
 
 
-def support_polygon(corners: list[np.ndarray]) -> np.ndarray:
-    return convex_hull(np.vstack(corners)[:, :2]) if corners else np.zeros((0, 2))
-
-
 class HullCache:
     """The support polygon (convex hull of the active contacts' sole corners, world xy),
     recomputed every tick from the frames.
@@ -200,10 +196,12 @@ def check(wrench: np.ndarray, polygon: np.ndarray, mu: float, com: np.ndarray,
         failed.append("friction")
     if margin < 0:
         failed.append("zmp")
-    elif abs(nz - (zmp[0] * fy - zmp[1] * fx)) > mu * max(fz, 0.0) * (2.0 / 3.0) * margin \
-            and abs(nz - (zmp[0] * fy - zmp[1] * fx)) > yaw_capacity(mu, fz, polygon, zmp):
-        # (the inscribed disc's capacity first, cheap; the region only when that is not enough)
-        failed.append("yaw")
+    else:
+        yaw = abs(nz - (zmp[0] * fy - zmp[1] * fx))  # about the ZMP
+        # The inscribed disc's capacity first, cheap; the region only when that is not enough.
+        if yaw > mu * max(fz, 0.0) * (2.0 / 3.0) * margin and \
+                yaw > yaw_capacity(mu, fz, polygon, zmp):
+            failed.append("yaw")
     if 0 <= margin < zmp_margin:
         failed.append("margin")
     if check_capture and xi_margin < capture_margin:

@@ -105,7 +105,6 @@ class Workspace:
         self.idx_v = np.array([j.idx_v for j in robot.joints], dtype=int)
         self.lower = np.array([j.lower for j in robot.joints])
         self.upper = np.array([j.upper for j in robot.joints])
-        self.vmax = np.array([j.max_velocity for j in robot.joints])
         self.names = [j.name for j in robot.joints]
         self.zero_v = np.zeros(self.nv)
         self.ones_v = np.ones(self.nv)
@@ -116,7 +115,8 @@ class Workspace:
         self.idx_v2 = np.concatenate([self.idx_v, self.idx_v])
         self.bound2 = np.concatenate([self.upper, self.lower])
         self.sign2 = np.concatenate([np.ones(n), -np.ones(n)])
-        self.vmax2 = np.concatenate([self.vmax, self.vmax])
+        vmax = np.array([j.max_velocity for j in robot.joints])
+        self.vmax2 = np.concatenate([vmax, vmax])
         self.eye_rows = np.eye(self.nv)[self.idx_v]  # row i: θ̈ of joint i
         self.hull = HullCache()
         self._weights: dict[tuple, np.ndarray | None] = {}
@@ -262,7 +262,7 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
     corrected = False
     failed: list[str] = []
     if ws.free and contacts:
-        com, vcom = kin.com()[0], kin.com()[1]
+        com, vcom = kin.com()[:2]
         mu = min(c.contact.mu for c in contacts)
         chk = _check(ws, params, q, v, a, polygon, mu, com, vcom)
         failed = chk.failed
@@ -311,12 +311,12 @@ def _levels(ws: Workspace, rows: _Rows, limits: dict[int, float],
                           m_low, m_post, params.sr_k0, params.sr_w0)
     if fast is not None:
         return fast[0], fast[1], fast[2], len(rows.strict_rhs)
-    return _levels_one_by_one(ws, rows, strict_jac, strict_rhs, eps, start, scale, params)
+    return _levels_one_by_one(rows, strict_jac, strict_rhs, eps, start, scale, params)
 
 
-def _levels_one_by_one(ws: Workspace, rows: _Rows, strict_jac: list, strict_rhs: list,
-                       eps: list[float], start: np.ndarray, scale: np.ndarray,
-                       params: SolverParams) -> tuple[np.ndarray, float, float, int]:
+def _levels_one_by_one(rows: _Rows, strict_jac: list, strict_rhs: list, eps: list[float],
+                       start: np.ndarray, scale: np.ndarray, params: SolverParams
+                       ) -> tuple[np.ndarray, float, float, int]:
     """The levels in turn (also the reference the stacked solve is tested against)."""
     a, null, rank = strict_level(start, None, strict_jac[0], strict_rhs[0], scale, eps[0])
     for jac, rhs, e in zip(strict_jac[1:], strict_rhs[1:], eps[1:], strict=True):

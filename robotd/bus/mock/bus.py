@@ -289,17 +289,25 @@ class MockBus:
         self._log(dir="rx", inst="bulk_write", ids=ids)
         return []
 
-    def _sync_read(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+    def _sync_requests(self, p: bytes, inst: str) -> list[tuple[int, int, int]]:
+        """(id, address, length) per servo of a (fast) sync read: one address for all."""
         addr, length = int.from_bytes(p[:2], "little"), int.from_bytes(p[2:4], "little")
         ids = list(p[4:])
-        self._log(dir="rx", inst="sync_read", ids=ids, addr=addr, len=length)
-        return self._chain([(sid, addr, length) for sid in ids], t)
+        self._log(dir="rx", inst=inst, ids=ids, addr=addr, len=length)
+        return [(sid, addr, length) for sid in ids]
 
-    def _bulk_read(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+    def _bulk_requests(self, p: bytes, inst: str) -> list[tuple[int, int, int]]:
+        """(id, address, length) per servo of a (fast) bulk read: 5 bytes each."""
         reqs = [(p[i], int.from_bytes(p[i + 1: i + 3], "little"),
                  int.from_bytes(p[i + 3: i + 5], "little")) for i in range(0, len(p) - 4, 5)]
-        self._log(dir="rx", inst="bulk_read", ids=[r[0] for r in reqs])
-        return self._chain(reqs, t)
+        self._log(dir="rx", inst=inst, ids=[r[0] for r in reqs])
+        return reqs
+
+    def _sync_read(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+        return self._chain(self._sync_requests(p, "sync_read"), t)
+
+    def _bulk_read(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
+        return self._chain(self._bulk_requests(p, "bulk_read"), t)
 
     def _chain(self, reqs: list[tuple[int, int, int]], t: float) -> list[Reply]:
         """Sync/bulk read: each servo answers with its own status packet, in the order asked,
@@ -313,16 +321,10 @@ class MockBus:
         return out
 
     def _fast_sync_read(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
-        addr, length = int.from_bytes(p[:2], "little"), int.from_bytes(p[2:4], "little")
-        ids = list(p[4:])
-        self._log(dir="rx", inst="fast_sync_read", ids=ids, addr=addr, len=length)
-        return self._fast([(sid, addr, length) for sid in ids], t)
+        return self._fast(self._sync_requests(p, "fast_sync_read"), t)
 
     def _fast_bulk_read(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
-        reqs = [(p[i], int.from_bytes(p[i + 1: i + 3], "little"),
-                 int.from_bytes(p[i + 3: i + 5], "little")) for i in range(0, len(p) - 4, 5)]
-        self._log(dir="rx", inst="fast_bulk_read", ids=[r[0] for r in reqs])
-        return self._fast(reqs, t)
+        return self._fast(self._bulk_requests(p, "fast_bulk_read"), t)
 
     def _fast(self, reqs: list[tuple[int, int, int]], t: float) -> list[Reply]:
         """Fast sync/bulk read: one status packet from 0xFE holding [ERR, ID, data, CRC] per

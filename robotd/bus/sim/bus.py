@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from robotd.bus.base import Bus, BusError, Present, ServoState
+from robotd.bus.goals import JointTicks
 from robotd.bus.sim.world import SimWorld
 from robotd.daemon.clock import Clock
 from robotd.model.robot import Robot
@@ -29,21 +30,7 @@ class SimBus(Bus):
         self._t0 = 0.0
         self._pending = False
         self._extended = False
-        js = self.joints
-        self._direction = np.array([j.direction for j in js], dtype=float)
-        self._offset = np.array([j.offset for j in js])
-        self._per_rad = np.array([j.servo.ticks_per_rad for j in js])
-        self._centre = np.array([j.servo.center_ticks for j in js], dtype=float)
-        self._tmin = np.array([j.servo.position_min_ticks for j in js])
-        self._tmax = np.array([j.servo.position_max_ticks for j in js])
-        self._lower = np.array([j.lower for j in js]) - 1e-9
-        self._upper = np.array([j.upper for j in js]) + 1e-9
-
-    # --- the servo's resolution ----------------------------------------------------------------
-    def _quantise(self, angles: np.ndarray) -> np.ndarray:
-        ticks = np.clip(np.rint(self._centre + self._direction * (angles - self._offset)
-                                * self._per_rad), self._tmin, self._tmax)
-        return self._offset + self._direction * (ticks - self._centre) / self._per_rad
+        self._conv = JointTicks(self.joints)
 
     def _now(self) -> float:
         self._require_open()
@@ -80,7 +67,7 @@ class SimBus(Bus):
             raise BusError("collect_present without a request")
         self._pending = False
         self._now()
-        positions = self._quantise(self.world.positions())
+        positions = self._conv.quantise(self.world.positions())
         if self._extended:
             vel, tau = self.world.velocities(), self.world.torques()
             servos = {j.id: ServoState(j.id, j.name, float(positions[k]), float(vel[k]),
@@ -92,16 +79,9 @@ class SimBus(Bus):
         return Present(self.clock.now(), positions, servos, [], "simulation")
 
     def write_goals(self, angles: np.ndarray) -> None:
-        angles = np.asarray(angles, dtype=float)
-        if angles.shape != (len(self.joints),) or not np.all(np.isfinite(angles)):
-            raise ValueError(f"goals must be {len(self.joints)} finite angles")
-        bad = np.flatnonzero((angles < self._lower) | (angles > self._upper))
-        if len(bad):
-            j = self.joints[bad[0]]
-            raise ValueError(f"goal {angles[bad[0]]:.4f} rad for {j.name} outside "
-                             f"[{j.lower}, {j.upper}]")
+        angles = self._conv.checked(angles)
         self._now()
-        self.world.set_goals(self._quantise(angles))
+        self.world.set_goals(self._conv.quantise(angles))
 
     def torque(self, on: bool, ids: list[int] | None = None) -> None:
         self._now()

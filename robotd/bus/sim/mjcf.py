@@ -106,8 +106,6 @@ def _sole_geoms(robot: Robot, jid: int, pad: str) -> list[str]:
                 p = placement.act(np.array([x, y, CORNER_RADIUS]))
                 out.append(f'{pad}<geom name={quoteattr(f"sole_{c.name}_{k}")} type="sphere" '
                            f'pos="{_v(p)}" size="{CORNER_RADIUS:g}" {attrs}/>')
-        out.append(f'{pad}<site name={quoteattr("sole_" + c.name)} '
-                   f'pos="{_v(placement.translation)}" quat="{_quat(rot)}" size="0.005"/>')
     return out
 
 

@@ -24,7 +24,6 @@ from robotd.model.robot import Robot
 class SimSample:
     """What the simulation shows at one instant (world frame, SI)."""
 
-    t: float
     base_pose: np.ndarray  # (7,) x, y, z, qx, qy, qz, qw (Pinocchio's order)
     upright: float  # z axis of the base · world z
     zmp: np.ndarray  # (2,) centre of pressure of the floor contact forces (NaN when airborne)
@@ -182,5 +181,5 @@ class SimWorld:
             soles[k] = d.xpos[body] + rot @ placement[:3, 3]
             local = contact.corners @ placement[:3, :3].T + placement[:3, 3]
             corners.append(local @ rot.T + d.xpos[body])
-        return SimSample(float(d.time), np.concatenate([pos, quat[1:], quat[:1]]), upright, zmp,
-                         total, soles, corners)
+        return SimSample(np.concatenate([pos, quat[1:], quat[:1]]), upright, zmp, total, soles,
+                         corners)

@@ -37,19 +37,12 @@ class ContactTrack(FrameTrack):
         return kin.placement(self.frame_id).homogeneous
 
     def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
-        """The generic row, written out: this one runs on every tick for every contact. The
-        third value is the drift of the contact, |p_ref − p| of the sole frame [m]."""
+        """The generic row; its third value is the drift of the contact, |p_ref − p| of the sole
+        frame [m], rather than the 6D error's norm."""
         jac, twist, drift = kin.frame(self.frame_id)
-        m = kin.placement(self.frame_id)
-        error = np.empty(6)
-        dp = self._ref_p - m.translation
-        error[:3] = dp
-        error[3:] = pin.log3(self._ref_r @ m.rotation.T)
-        g = self.gains
-        limit = self.max_error
-        if float(error @ error) > limit * limit:
-            error = self.clip_error(error)
-        rhs = g.kp * error - g.kd * twist - drift
+        error = self.compute_error(kin, self._still)
+        rhs = self.feedback(self._still, twist, error, float(error @ error), drift)
+        dp = error[:3]
         return jac, rhs, math.sqrt(float(dp @ dp))
 
     def clip_error(self, error: np.ndarray) -> np.ndarray:
