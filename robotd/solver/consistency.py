@@ -106,33 +106,45 @@ class HullCache:
         self._key: tuple | None = None
         self._idx = np.zeros(0, dtype=int)
         self._next = np.zeros(0, dtype=int)
+        self._corners = np.zeros((0, 0))
 
     def polygon(self, data, contacts: list) -> np.ndarray:
         if not contacts:
             return np.zeros((0, 2))
-        pts = np.concatenate([data.oMf[c.frame_id].homogeneous[:2] @ c.corners_h
-                              for c in contacts], axis=1).T
         key = tuple(c.name for c in contacts)
+        if key != self._key:
+            # All soles' corners in one product: [H₁ H₂ …]₂ₓ₄ₙ · blockdiag(C₁, C₂, …).
+            blocks = [c.corners_h for c in contacts]
+            out = np.zeros((4 * len(blocks), sum(b.shape[1] for b in blocks)))
+            col = 0
+            for i, b in enumerate(blocks):
+                out[4 * i: 4 * i + 4, col: col + b.shape[1]] = b
+                col += b.shape[1]
+            self._corners = out
+            self._idx = np.zeros(0, dtype=int)
+        pts = np.concatenate([data.oMf[c.frame_id].homogeneous[:2] for c in contacts],
+                             axis=1) @ self._corners  # 2×K
         if key == self._key and self._still_hull(pts):
-            return pts[self._idx]
-        hull = convex_hull(pts)
-        lookup = {tuple(p): i for i, p in enumerate(pts.tolist())}
+            return pts[:, self._idx].T
+        hull = convex_hull(pts.T)
+        lookup = {tuple(p): i for i, p in enumerate(pts.T.tolist())}
         self._idx = np.array([lookup[tuple(p)] for p in hull.tolist()], dtype=int)
         self._next = np.roll(np.arange(len(self._idx)), -1)
         self._key = key
         return hull
 
     def _still_hull(self, pts: np.ndarray) -> bool:
+        """Every corner on the inner side of (or on) every edge of the kept hull (2×K points)."""
         if len(self._idx) < 3:
             return False
-        corners = pts[self._idx]
-        edge = corners[self._next] - corners
-        normal = edge @ _ROT90  # inward (left) normals of a CCW polygon, |edge| long
-        side = normal @ pts.T - (normal * corners).sum(axis=1)[:, None]
-        return bool(side.min() >= -1e-12 * max(float(np.abs(edge).max()), 1e-9))
+        corners = pts[:, self._idx]
+        edge = corners[:, self._next] - corners
+        normal = edge[::-1] * _LEFT  # inward (left) normals of a CCW polygon, |edge| long
+        side = normal.T @ pts - (normal * corners).sum(axis=0)[:, None]
+        return bool(side.min() >= -1e-13)  # m²: edges ~0.1 m, corners within ~1e-12 m
 
 
-_ROT90 = np.array([[0.0, 1.0], [-1.0, 0.0]])  # (x, y) @ _ROT90 = (−y, x)
+_LEFT = np.array([[-1.0], [1.0]])  # (x, y) → (−y, x) applied to the reversed rows (y, x)
 
 
 def torsion_radius(polygon: np.ndarray, p) -> float:

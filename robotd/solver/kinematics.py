@@ -37,19 +37,21 @@ class Kinematics:
     def placement(self, fid: int) -> pin.SE3:
         return self.data.oMf[fid]
 
-    def frame(self, fid: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(J 6×nv, twist 6, drift J̇v 6) of a frame, LOCAL_WORLD_ALIGNED, [linear; angular].
-        The drift is the classical acceleration at a = 0 (see METHOD.md: not
+    def frame(self, fid: int) -> tuple[np.ndarray, np.ndarray]:
+        """(J 6×nv, drift J̇v 6) of a frame, LOCAL_WORLD_ALIGNED, [linear; angular]. The drift
+        is the classical acceleration at a = 0 (see METHOD.md: not
         getFrameJacobianTimeVariation, Pinocchio issue #2141)."""
         hit = self._frame_cache.get(fid)
         if hit is None:
             model, data = self.model, self.data
-            jac = pin.getFrameJacobian(model, data, fid, LWA)
-            twist = pin.getFrameVelocity(model, data, fid, LWA).vector
-            drift = pin.getFrameClassicalAcceleration(model, data, fid, LWA).vector
-            hit = (jac, twist, drift)
+            hit = (pin.getFrameJacobian(model, data, fid, LWA),
+                   pin.getFrameClassicalAcceleration(model, data, fid, LWA).vector)
             self._frame_cache[fid] = hit
         return hit
+
+    def twist(self, fid: int) -> np.ndarray:
+        """The frame's spatial velocity (6, LOCAL_WORLD_ALIGNED, [linear; angular]) = J v."""
+        return pin.getFrameVelocity(self.model, self.data, fid, LWA).vector
 
     def com(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(c, ċ, J̇_c v, J_c) of the centre of mass in the world frame."""

@@ -117,10 +117,10 @@ def best_effort_level(a: np.ndarray, null: np.ndarray, jac: np.ndarray, rhs: np.
     return a, null - w_u.T @ w_u, k, w
 
 
-_dpotrs, _dtrtrs = lapack.dpotrs, lapack.dtrtrs
+_dpotrs, _dtrtrs, _dposv = lapack.dpotrs, lapack.dtrtrs, lapack.dposv
 
 
-def stacked_levels(offset: np.ndarray, jac: np.ndarray, rhs: np.ndarray, scale: np.ndarray,
+def stacked_levels(offset: np.ndarray, jac: np.ndarray, rhs: np.ndarray, scale: np.ndarray | None,
                    strict: list[tuple[int, float]], m_low: int, m_post: int, k0: float,
                    w0: float
                    ) -> tuple[np.ndarray, float, float] | None:
@@ -146,50 +146,59 @@ def stacked_levels(offset: np.ndarray, jac: np.ndarray, rhs: np.ndarray, scale: 
     track residual r₂ = d₂ − S₂ x₁ replaced by G₂₂ (G₂₂ + k E)⁻¹ r₂ (G₂₂ = L₂₂ L₂₂ᵀ, the track
     Gram matrix in the null space of the strict rows), i.e. d₂ ← d₂ − k (G₂₂ + k E)⁻¹ r₂.
 
-    Returns (θ̈, SR damping k and manipulability w of the track level)."""
+    `scale` None: all ones. Returns (θ̈, SR damping k and manipulability w of the track
+    level)."""
     n = jac.shape[1]
-    m_strict = sum(size for size, _ in strict)
+    m_strict = 0
+    for size, _ in strict:
+        m_strict += size
     m = m_strict + m_low + m_post
     if m == 0 or (m_post and m <= n):
         return None
-    s_mat = jac * scale
+    s_mat = jac if scale is None else jac * scale
     d = rhs - jac @ offset
     g = s_mat @ s_mat.T
     if m_post:
-        start = m_strict + m_low
-        g.flat[start * (m + 1)::m + 1] += k0
+        g.reshape(-1)[(m_strict + m_low) * (m + 1)::m + 1] += k0
+    rel = _REL_EIG * float(g.max())  # the largest entry of a PSD matrix is on its diagonal
     c, info = _dpotrf(g, lower=1, clean=1)
     if info:
         return None
-    diag = c.diagonal()
-    if diag.min() < 1e-150:
+    diag = c.diagonal().tolist()
+    if min(diag) < 1e-150:
         return None
-    blocks, lo = [], 0
-    for size, eps in strict:
-        blocks.append((lo, lo + size, 4.0 * eps * eps))
-        lo += size
-    blocks.append((m_strict, m_strict + m_low, 0.0))
-    rel = _REL_EIG * float(g.diagonal().max())
-    for lo, hi, floor in blocks:
-        if hi > lo:
-            li, info = _dtrtri(c[lo:hi, lo:hi], lower=1)
-            flat = li.ravel()
-            if info or 1.0 / float(flat @ flat) <= max(floor, rel):
+    # Every strict block and the track block well conditioned: λ_min of block i's Gram matrix
+    # (in the null space of the blocks above) ≥ 1 / ‖L_ii⁻¹‖_F², and the diagonal blocks of
+    # the inverse of the block-triangular leading factor are the L_ii⁻¹.
+    m12 = m_strict + m_low
+    if m12:
+        li, info = _dtrtri(c[:m12, :m12], lower=1)
+        if info:
+            return None
+        sq = li * li
+        lo = 0
+        for size, eps in strict:
+            if size and not float(sq[lo:lo + size, lo:lo + size].sum()) * \
+                    max(4.0 * eps * eps, rel) < 1.0:  # 1 / ‖L_ii⁻¹‖_F² ≤ floor
                 return None
-    lo, hi = m_strict, m_strict + m_low
-    w = float(diag[lo:hi].prod()) if m_low else 1.0
+            lo += size
+        if m_low and not float(sq[m_strict:, m_strict:].sum()) * rel < 1.0:
+            return None
+    lo, hi = m_strict, m12
+    w = math.prod(diag[lo:hi]) if m_low else 1.0
     k = k0 * (1.0 - w / w0) ** 2 if w < w0 else 0.0
     if k > 0:
-        e, info = _dtrtrs(c, d, lower=1)
+        e, info = _dtrtrs(c[:hi, :hi], d[:hi], lower=1)
         l22 = c[lo:hi, lo:hi]
         g22 = l22 @ l22.T
-        g22.flat[:: m_low + 1] += k
-        c22, info22 = _dpotrf(g22, lower=1, clean=1)
+        g22.reshape(-1)[:: m_low + 1] += k
+        _, z, info22 = _dposv(g22, l22 @ e[lo:hi], lower=1)
         if info or info22:
             return None
-        z, _ = _dpotrs(c22, l22 @ e[lo:hi], lower=1)
-        d[lo:hi] -= k * z
+        z *= k
+        d[lo:hi] -= z
     y, info = _dpotrs(c, d, lower=1)
     if info:
         return None
-    return offset + scale * (y @ s_mat), k, w
+    x = y @ s_mat
+    return offset + (x if scale is None else scale * x), k, w

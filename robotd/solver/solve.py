@@ -19,6 +19,7 @@ from robotd.solver.consistency import Check, HullCache, admissible_wrench, check
 from robotd.solver.kinematics import Kinematics
 from robotd.solver.levels import best_effort_level, stacked_levels, strict_level
 from robotd.solver.linalg import DAMP_EPS
+from robotd.solver.rows import RowStack
 from robotd.solver.tracks.base import Track
 from robotd.solver.tracks.contact import ContactTrack
 
@@ -119,15 +120,28 @@ class Workspace:
         self.vmax2 = np.concatenate([vmax, vmax])
         self.eye_rows = np.eye(self.nv)[self.idx_v]  # row i: θ̈ of joint i
         self.hull = HullCache()
-        self._weights: dict[tuple, np.ndarray | None] = {}
+        self._stacks: dict[tuple, RowStack] = {}
+        self._zone: tuple[float, np.ndarray, float] | None = None
 
-    def row_weights(self, spec: list[tuple[float, int]]) -> np.ndarray | None:
-        """Per-row weights of a level from (weight, rows) per track; None when all are 1."""
-        key = tuple(spec)
-        if key not in self._weights:
-            w = np.repeat([s[0] for s in spec], [s[1] for s in spec]).astype(float)
-            self._weights[key] = None if np.all(w == 1.0) else w
-        return self._weights[key]
+    def stack(self, contacts: Sequence[ContactTrack], tracks: Sequence[Track]) -> RowStack:
+        """The row stack of these contacts and tracks (made on first use; the stack holds the
+        tracks, so the identities in the key stay unique while it is cached)."""
+        key = (tuple((id(c), c.n_rows) for c in contacts),
+               tuple((id(t), t.priority, t.weight, t.gains, t.n_rows) for t in tracks))
+        stack = self._stacks.get(key)
+        if stack is None:
+            if len(self._stacks) >= 16:
+                self._stacks.clear()
+            stack = self._stacks[key] = RowStack(self.nv, contacts, tracks)
+        return stack
+
+    def limit_zone(self, zone: float) -> tuple[np.ndarray, float]:
+        """Per joint, the width of the zone before a bound where its weight falls (at most a
+        quarter of its range), and the widest."""
+        if self._zone is None or self._zone[0] != zone:
+            width = np.minimum(zone, 0.25 * (self.upper - self.lower))
+            self._zone = (zone, width, float(width.max(initial=0.0)))
+        return self._zone[1], self._zone[2]
 
 
 def joint_box(ws: Workspace, q: np.ndarray, v: np.ndarray, params: SolverParams
@@ -149,23 +163,29 @@ def joint_box(ws: Workspace, q: np.ndarray, v: np.ndarray, params: SolverParams
     of a switch (Chan & Dubey's joint-limit weighting)."""
     dt, amax, brake = params.dt, params.max_acceleration, params.brake_acceleration
     n = len(ws.idx_q)
-    dist = ws.sign2 * (ws.bound2 - q[ws.idx_q2])  # [to upper; to lower], negative when past
+    dist = ws.bound2 - q[ws.idx_q2]
+    dist *= ws.sign2  # [to upper; to lower], negative when past
     np.maximum(dist, 0.0, out=dist)
     bdt = brake * dt
-    v_lim = np.sqrt(2.0 * brake * dist + bdt * bdt) - bdt
+    v_lim = np.sqrt(dist * (2.0 * brake) + bdt * bdt)
+    v_lim -= bdt
     np.minimum(v_lim, ws.vmax2, out=v_lim)
-    acc = (ws.sign2 * v_lim - v[ws.idx_v2]) / dt  # [hi; lo] before the acceleration limit
-    hi = np.minimum(acc[:n], amax)
-    lo = np.maximum(acc[n:], -amax)
+    v_lim *= ws.sign2
+    v_lim -= v[ws.idx_v2]
+    v_lim *= 1.0 / dt  # [hi; lo] before the acceleration limit
+    hi = np.minimum(v_lim[:n], amax)
+    lo = np.maximum(v_lim[n:], -amax)
     lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
     near = np.minimum(dist[:n], dist[n:])
-    zone = np.minimum(params.limit_zone, 0.25 * (ws.upper - ws.lower))
-    s = near / zone
-    if s.min(initial=1.0) >= 1.0:
+    zone, widest = ws.limit_zone(params.limit_zone)
+    if min(near.tolist(), default=widest) >= widest:
         return lo, hi, ws.ones_v
-    np.clip(s, 0.0, 1.0, out=s)
-    scale = np.ones(ws.nv)
+    s = near / zone
+    if min(s.tolist()) >= 1.0:
+        return lo, hi, ws.ones_v
+    np.minimum(s, 1.0, out=s)  # ≥ 0 already
     smin = params.limit_scale_min
+    scale = ws.ones_v.copy()
     scale[ws.idx_v] = smin + (1.0 - smin) * s * s * (3.0 - 2.0 * s)
     return lo, hi, scale
 
@@ -176,7 +196,7 @@ def _world_wrench(ws: Workspace, base_wrench: np.ndarray) -> np.ndarray:
 
 @dataclass
 class _Rows:
-    """The rows of one tick, stacked by level: strict, tracks (weighted), posture (weighted)."""
+    """The rows of one tick by level: strict, tracks (weighted), posture (weighted)."""
 
     strict_jac: np.ndarray
     strict_rhs: np.ndarray
@@ -185,38 +205,20 @@ class _Rows:
     post_jac: np.ndarray
     post_rhs: np.ndarray
 
+    @classmethod
+    def split(cls, stack: RowStack, jac: np.ndarray, rhs: np.ndarray) -> _Rows:
+        a = stack.m_strict
+        b = a + stack.m_low
+        return cls(jac[:a], rhs[:a], jac[a:b], rhs[a:b], jac[b:], rhs[b:])
+
 
 def _rows(ws: Workspace, kin: Kinematics, t: float, tracks: Sequence[Track],
           contacts: Sequence[ContactTrack], errors: dict[str, float]) -> _Rows:
-    jacs: dict[str, list] = {"high": [], "low": [], "posture": []}
-    rhss: dict[str, list] = {"high": [], "low": [], "posture": []}
-    wts: dict[str, list] = {"low": [], "posture": []}
-    for c in contacts:
-        jac, rhs, err = c.row(kin, t)
-        errors[c.name] = err
-        jacs["high"].append(jac)
-        rhss["high"].append(rhs)
-    for track in tracks:
-        jac, rhs, err = track.row(kin, t)
-        errors[track.name] = err
-        jacs[track.priority].append(jac)
-        rhss[track.priority].append(rhs)
-        if track.priority != "high":
-            wts[track.priority].append((track.weight, len(rhs)))
-    out = []
-    for level in ("high", "low", "posture"):
-        if not jacs[level]:
-            out += [np.zeros((0, ws.nv)), np.zeros(0)]
-            continue
-        jac = np.concatenate(jacs[level])
-        rhs = np.concatenate(rhss[level])
-        if level != "high":
-            w = ws.row_weights(wts[level])
-            if w is not None:
-                jac = jac * w[:, None]
-                rhs = rhs * w
-        out += [jac, rhs]
-    return _Rows(*out)
+    """The rows of one tick (copies), their errors added to `errors`."""
+    stack = ws.stack(contacts, tracks)
+    jac, rhs, errs = stack.assemble(kin, t, kin.v)
+    errors.update(errs)
+    return _Rows.split(stack, jac.copy(), rhs.copy())
 
 
 def solve(ws: Workspace, state: State, tracks: Sequence[Track],
@@ -224,8 +226,8 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
     """Joint accelerations θ̈ for one tick, and the diagnostics of METHOD.md step 5."""
     q, v, t = state.q, state.v, state.t
     kin = ws.kin.update(q, v)
-    errors: dict[str, float] = {}
-    rows = _rows(ws, kin, t, tracks, contacts, errors)
+    stack = ws.stack(contacts, tracks)
+    jac, rhs, errors = stack.assemble(kin, t, v)
     lo, hi, scale = joint_box(ws, q, v, params)
     limits: dict[int, float] = {}
 
@@ -241,8 +243,8 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
         start = offset - params.nullspace_damping * damp
         best = None
         for _ in range(params.limit_iterations + 1):
-            result = _levels(ws, rows, limits, extra, start, scale, params)
-            if best is not None and _contact_residual(rows, result[0]) > 1e-6:
+            result = _levels(ws, stack, jac, rhs, limits, extra, start, scale, params)
+            if best is not None and _contact_residual(stack, jac, rhs, result[0]) > 1e-6:
                 break  # these range rows and the contacts cannot all hold: the contacts win
             best = result
             if not _add_limits(ws, result[0], lo, hi, limits):
@@ -286,32 +288,44 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
                     limited=[ws.names[i] for i in sorted(limits)])
 
 
-def _levels(ws: Workspace, rows: _Rows, limits: dict[int, float],
-            extra: tuple[np.ndarray, np.ndarray] | None, start: np.ndarray, scale: np.ndarray,
-            params: SolverParams) -> tuple[np.ndarray, float, float, int]:
+def _levels(ws: Workspace, stack: RowStack, jac: np.ndarray, rhs: np.ndarray,
+            limits: dict[int, float], extra: tuple[np.ndarray, np.ndarray] | None,
+            start: np.ndarray, scale: np.ndarray, params: SolverParams
+            ) -> tuple[np.ndarray, float, float, int]:
     """One pass over the levels: (θ̈, SR damping k and manipulability w of the track level, rank
     of the contact rows). One Cholesky of the stacked rows when that is exact, else level by
-    level."""
-    strict_jac, strict_rhs = [rows.strict_jac], [rows.strict_rhs]
-    eps = [DAMP_EPS]
-    if limits:
-        idx = list(limits)
-        strict_jac.append(ws.eye_rows[idx])
-        strict_rhs.append(np.array(list(limits.values())))
-        eps.append(DAMP_EPS)
-    if extra is not None:
-        strict_jac.append(extra[0])
-        strict_rhs.append(extra[1])
-        eps.append(EXACT_EPS)
-    m_low, m_post = len(rows.low_rhs), len(rows.post_rhs)
-    jac = np.concatenate(strict_jac + [rows.low_jac, rows.post_jac])
-    rhs = np.concatenate(strict_rhs + [rows.low_rhs, rows.post_rhs])
-    fast = stacked_levels(start, jac, rhs, scale, [(len(r), e) for r, e in zip(strict_rhs, eps,
-                                                                              strict=True)],
-                          m_low, m_post, params.sr_k0, params.sr_w0)
+    level. The strict levels: contacts and `high` tracks, joint-range rows (`limits`, joint
+    index → θ̈), the correction's base rows (`extra`)."""
+    m1 = stack.m_strict
+    strict = [(m1, DAMP_EPS)]
+    if limits or extra is not None:
+        jacs, rhss = [jac[:m1]], [rhs[:m1]]
+        if limits:
+            jacs.append(ws.eye_rows[list(limits)])
+            rhss.append(np.fromiter(limits.values(), float, len(limits)))
+            strict.append((len(limits), DAMP_EPS))
+        if extra is not None:
+            jacs.append(extra[0])
+            rhss.append(extra[1])
+            strict.append((len(extra[1]), EXACT_EPS))
+        jacs.append(jac[m1:])
+        rhss.append(rhs[m1:])
+        jac, rhs = np.concatenate(jacs), np.concatenate(rhss)
+    fast = stacked_levels(start, jac, rhs, scale, strict, stack.m_low, stack.m_post,
+                          params.sr_k0, params.sr_w0)
     if fast is not None:
-        return fast[0], fast[1], fast[2], len(rows.strict_rhs)
-    return _levels_one_by_one(rows, strict_jac, strict_rhs, eps, start, scale, params)
+        return fast[0], fast[1], fast[2], m1
+    # The stacked rows split back into their levels (strict ones in order) for the fallback.
+    m_strict = sum(size for size, _ in strict)
+    rows = _Rows.split(stack, np.delete(jac, np.s_[m1:m_strict], axis=0),
+                       np.delete(rhs, np.s_[m1:m_strict]))
+    strict_jac, strict_rhs, lo = [], [], 0
+    for size, _ in strict:
+        strict_jac.append(jac[lo:lo + size])
+        strict_rhs.append(rhs[lo:lo + size])
+        lo += size
+    return _levels_one_by_one(rows, strict_jac, strict_rhs, [e for _, e in strict], start,
+                              scale, params)
 
 
 def _levels_one_by_one(rows: _Rows, strict_jac: list, strict_rhs: list, eps: list[float],
@@ -330,11 +344,13 @@ def _levels_one_by_one(rows: _Rows, strict_jac: list, strict_rhs: list, eps: lis
     return a, k, w, rank
 
 
-def _contact_residual(rows: _Rows, a: np.ndarray) -> float:
+def _contact_residual(stack: RowStack, jac: np.ndarray, rhs: np.ndarray, a: np.ndarray
+                      ) -> float:
     """Largest violation of the strict contact (and user-strict) rows by θ̈."""
-    if not len(rows.strict_rhs):
+    m1 = stack.m_strict
+    if not m1:
         return 0.0
-    return float(np.abs(rows.strict_jac @ a - rows.strict_rhs).max())
+    return float(np.abs(jac[:m1] @ a - rhs[:m1]).max())
 
 
 def _add_limits(ws: Workspace, a: np.ndarray, lo: np.ndarray, hi: np.ndarray,

@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import bisect
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
 
-@dataclass(frozen=True)
-class Sample:
-    """A target value and its first two time derivatives."""
+class Sample(NamedTuple):
+    """A target value and its first two time derivatives (a named tuple: made every tick)."""
 
     value: np.ndarray
     velocity: np.ndarray
@@ -73,9 +72,8 @@ class Trajectory:
         t0 = self._t_list[i]
         h = self._t_list[i + 1] - t0
         s = (t - t0) / h
-        # Minimum-jerk blend: 10 s³ − 15 s⁴ + 6 s⁵ and its derivatives, all three at once.
-        blend = np.array([s**3 * (10 - 15 * s + 6 * s * s), 30 * s * s * (1 - s) ** 2 / h,
-                          60 * s * (1 - s) * (1 - 2 * s) / (h * h)])
-        out = np.multiply.outer(blend, self._dx[i])
-        out[0] += values[i]
-        return Sample(out[0], out[1], out[2])
+        # Minimum-jerk blend: 10 s³ − 15 s⁴ + 6 s⁵ and its derivatives.
+        dx = self._dx[i]
+        return Sample(values[i] + (s**3 * (10 - 15 * s + 6 * s * s)) * dx,
+                      (30 * s * s * (1 - s) ** 2 / h) * dx,
+                      (60 * s * (1 - s) * (1 - 2 * s) / (h * h)) * dx)

@@ -58,6 +58,7 @@ class Track(ABC):
         """Current value r (a vector; orientation tracks return their rotation matrix)."""
 
     def compute_rate(self, kin: Kinematics) -> np.ndarray:
+        """ṙ = J v."""
         return self.compute_jacobian(kin) @ kin.v
 
     def compute_error(self, kin: Kinematics, target: Sample) -> np.ndarray:
@@ -97,41 +98,51 @@ class Track(ABC):
             self.relative = relative
 
     # --- the row ------------------------------------------------------------------------------
+    constant_jacobian = False  # True: J never changes (written into the stack once)
+    report_rows: tuple[int, int] | None = None  # the rows whose error norm is reported (all)
+
+    @property
+    def n_rows(self) -> int:
+        """Rows this track adds to the solve."""
+        return self.dim
+
+    def clip_groups(self) -> list[tuple[int, int, float]]:
+        """(first row, end row, limit) of the parts of the error whose norm is limited together:
+        the error the feedback acts on is each part clipped to its limit (see `clip_error`)."""
+        return [(0, self.n_rows, self.max_error)]
+
     def clip_error(self, error: np.ndarray) -> np.ndarray:
-        """The error the feedback acts on, limited to `max_error` (norm): an unreachable target
-        then asks for a bounded acceleration instead of one that grows with the distance."""
-        sq = float(error @ error)
-        limit = self.max_error
-        return error * (limit / math.sqrt(sq)) if sq > limit * limit else error
-
-    def reference_acceleration(self, kin: Kinematics, target: Sample,
-                               error: np.ndarray | None = None) -> np.ndarray:
-        if error is None:
-            error = self.compute_error(kin, target)
-        return self.feedback(target, self.compute_rate(kin), error, float(error @ error))
-
-    def feedback(self, target: Sample, rate: np.ndarray, error: np.ndarray, sq: float,
-                 drift: np.ndarray | None = None) -> np.ndarray:
-        """r̈_ref (− J̇v when `drift` is given), with `sq` = |error|².
-
-        A target further than `max_error` is not being followed any more: the error is clipped
-        and the target's own velocity and acceleration are left out, so the track pulls toward it
-        with a bounded acceleration and damps its speed instead of racing after a target it
-        cannot reach (which would drive the rest of the body ever faster to keep up)."""
-        g = self.gains
-        limit = self.max_error
-        out = g.kp * error if sq <= limit * limit else g.kp * self.clip_error(error)
-        out -= g.kd * rate
-        if drift is not None:
-            out -= drift
-        if target.moving and sq <= limit * limit:
-            out += target.acceleration + g.kd * target.velocity
+        """The error the feedback acts on, each part of `clip_groups` limited in norm: an
+        unreachable target then asks for a bounded acceleration instead of one that grows with
+        the distance."""
+        out = np.array(error, dtype=float)
+        for a, b, limit in self.clip_groups():
+            sq = float(out[a:b] @ out[a:b])
+            if sq > limit * limit:
+                out[a:b] *= limit / math.sqrt(sq)
         return out
 
-    def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
-        """(J, r̈_ref − J̇v, |error|) of this track at time t."""
+    def fill(self, kin: Kinematics, t: float, jac: np.ndarray, error: np.ndarray,
+             drift: np.ndarray) -> Sample | None:
+        """Write this track's J, r_d − r and J̇v at time t into its rows of the stack (`jac` is
+        left alone when `constant_jacobian`). Returns the target when it moves (its velocity
+        and acceleration, in the rows' coordinates, are the feed-forward), else None."""
         target = self.target(t)
-        error = self.compute_error(kin, target)
-        sq = float(error @ error)
-        rhs = self.feedback(target, self.compute_rate(kin), error, sq, self.compute_drift(kin))
-        return self.compute_jacobian(kin), rhs, math.sqrt(sq)
+        if not self.constant_jacobian:
+            jac[:] = self.compute_jacobian(kin)
+        error[:] = self.compute_error(kin, target)
+        drift[:] = self.compute_drift(kin)
+        return target if target.moving else None
+
+    def reference_acceleration(self, kin: Kinematics, t: float) -> np.ndarray:
+        """r̈_ref = r̈_d + K_d (ṙ_d − ṙ) + K_p clip(r_d − r) (the feed-forward left out when
+        the target is further than `max_error`; see `robotd.solver.rows`)."""
+        return self.row(kin, t)[1] + self.compute_drift(kin)
+
+    def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """(J, r̈_ref − J̇v, |error|) of this track alone at time t: its row of the solve."""
+        from robotd.solver.rows import RowStack  # the stack is the one implementation
+
+        jac, rhs, errors = RowStack(kin.model.nv, [], [self]).assemble(kin, t, kin.v,
+                                                                       weighted=False)
+        return jac, rhs, errors[self.name]

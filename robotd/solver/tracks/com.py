@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from robotd.solver.kinematics import Kinematics
 from robotd.solver.tracks.base import Track
-from robotd.solver.trajectory import Trajectory
+from robotd.solver.trajectory import Sample, Trajectory
 
 
 class ComTrack(Track):
@@ -29,11 +27,13 @@ class ComTrack(Track):
     def compute_drift(self, kin: Kinematics) -> np.ndarray:
         return kin.com()[2][: self.dim]
 
-    def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
-        """The generic row, written out (the balance track: on every tick)."""
-        c, vc, drift, jac = kin.com()
+    def fill(self, kin: Kinematics, t: float, jac: np.ndarray, error: np.ndarray,
+             drift: np.ndarray) -> Sample | None:
+        """The generic fill, written out (the balance track: on every tick)."""
+        c, _, dr, jc = kin.com()
         dim = self.dim
         target = self.target(t)
-        error = target.value - c[:dim]
-        sq = float(error @ error)
-        return jac[:dim], self.feedback(target, vc[:dim], error, sq, drift[:dim]), math.sqrt(sq)
+        jac[:] = jc[:dim]
+        drift[:] = dr[:dim]
+        np.subtract(target.value, c[:dim], out=error)
+        return target if target.moving else None

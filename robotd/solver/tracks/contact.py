@@ -1,8 +1,7 @@
-"""A contact: the sole frame held at the pose it had when the contact became active (6 rows)."""
+"""A contact: the sole frame held at the pose it had when the contact became active (6 rows).
+The error it reports is the drift of the sole frame's position, |p_ref − p| [m]."""
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pinocchio as pin
@@ -19,6 +18,7 @@ class ContactTrack(FrameTrack):
 
     dim = 6
     max_error = 0.01  # m and rad: a drifted foot is pulled back gently
+    report_rows = (0, 3)  # the drift of the sole frame's position
 
     def __init__(self, contact: Contact, reference: pin.SE3, gains: Gains):
         self.contact = contact
@@ -36,23 +36,18 @@ class ContactTrack(FrameTrack):
     def compute_value(self, kin: Kinematics) -> np.ndarray:
         return kin.placement(self.frame_id).homogeneous
 
-    def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
-        """The generic row; its third value is the drift of the contact, |p_ref − p| of the sole
-        frame [m], rather than the 6D error's norm."""
-        jac, twist, drift = kin.frame(self.frame_id)
-        error = self.compute_error(kin, self._still)
-        rhs = self.feedback(self._still, twist, error, float(error @ error), drift)
-        dp = error[:3]
-        return jac, rhs, math.sqrt(float(dp @ dp))
+    def clip_groups(self) -> list[tuple[int, int, float]]:
+        """Position and orientation are pulled back separately (each at most `max_error`)."""
+        return [(0, 3, self.max_error), (3, 6, self.max_error)]
 
-    def clip_error(self, error: np.ndarray) -> np.ndarray:
-        out = error.copy()
-        limit2 = self.max_error * self.max_error
-        for part in (slice(0, 3), slice(3, 6)):
-            sq = float(error[part] @ error[part])
-            if sq > limit2:
-                out[part] *= self.max_error / np.sqrt(sq)
-        return out
+    def fill(self, kin: Kinematics, t: float, jac: np.ndarray, error: np.ndarray,
+             drift: np.ndarray) -> Sample | None:
+        """The generic fill, written out (every tick, for every contact)."""
+        self._fill_frame(kin, jac, drift)
+        m = kin.data.oMf[self.frame_id]
+        np.subtract(self._ref_p, m.translation, out=error[:3])
+        error[3:] = pin.log3(self._ref_r @ m.rotation.T)
+        return None
 
     def target(self, t: float) -> Sample:
         return self._still

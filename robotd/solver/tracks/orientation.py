@@ -8,8 +8,6 @@ differentiated numerically from R_d(t), which is exact enough for smooth keyfram
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pinocchio as pin
 
@@ -66,17 +64,20 @@ class FrameOrientationTrack(FrameTrack):
         error = pin.log3(target.value @ self.compute_value(kin).T)
         return error if self.full else error[self.axes]
 
-    def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
-        """The generic row, written out."""
-        jac, twist, drift = kin.frame(self.frame_id)
-        target = self.target(t)
-        error = pin.log3(target.value @ kin.data.oMf[self.frame_id].rotation.T)
-        if self.full:
-            sq = float(error @ error)
-            return jac[3:], self.feedback(target, twist[3:], error, sq, drift[3:]), math.sqrt(sq)
-        rows, error = self.rows, error[self.axes]
-        sq = float(error @ error)
-        ff = target if not target.moving else Sample(target.value, target.velocity[self.axes],
-                                                     target.acceleration[self.axes])
-        return jac[rows], self.feedback(ff, twist[rows], error, sq, drift[rows]), math.sqrt(sq)
+    @property
+    def n_rows(self) -> int:
+        return len(self.axes)
 
+    def fill(self, kin: Kinematics, t: float, jac: np.ndarray, error: np.ndarray,
+             drift: np.ndarray) -> Sample | None:
+        """The generic fill, written out."""
+        target = self.target(t)
+        self._fill_frame(kin, jac, drift)
+        e = pin.log3(target.value @ kin.data.oMf[self.frame_id].rotation.T)
+        if self.full:
+            error[:] = e
+            return target if target.moving else None
+        error[:] = e[self.axes]
+        if not target.moving:
+            return None
+        return Sample(target.value, target.velocity[self.axes], target.acceleration[self.axes])

@@ -37,9 +37,8 @@ class FramePoseTrack(FrameTrack):
         self.position.bind(kin)
         self.orientation.bind(kin)
 
-    def clip_error(self, error: np.ndarray) -> np.ndarray:
-        return np.concatenate([self.position.clip_error(error[:3]),
-                               self.orientation.clip_error(error[3:])])
+    def clip_groups(self) -> list[tuple[int, int, float]]:
+        return [(0, 3, self.position.max_error), (3, 6, self.orientation.max_error)]
 
     def compute_value(self, kin: Kinematics) -> np.ndarray:
         return kin.placement(self.frame_id).homogeneous
@@ -47,7 +46,7 @@ class FramePoseTrack(FrameTrack):
     def target(self, t: float) -> Sample:
         p, o = self.position.target(t), self.orientation.target(t)
         return Sample((p.value, o.value), np.concatenate([p.velocity, o.velocity]),
-                      np.concatenate([p.acceleration, o.acceleration]))
+                      np.concatenate([p.acceleration, o.acceleration]), p.moving or o.moving)
 
     def compute_error(self, kin: Kinematics, target: Sample) -> np.ndarray:
         pos, rot = target.value

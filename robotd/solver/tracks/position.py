@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from robotd.solver.kinematics import Kinematics
 from robotd.solver.tracks.frame import FrameTrack
+from robotd.solver.trajectory import Sample
 
 
 class FramePositionTrack(FrameTrack):
@@ -17,10 +16,10 @@ class FramePositionTrack(FrameTrack):
     def compute_value(self, kin: Kinematics) -> np.ndarray:
         return kin.placement(self.frame_id).translation
 
-    def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
-        """The generic row, written out (hands and feet: on every tick)."""
-        jac, twist, drift = kin.frame(self.frame_id)
+    def fill(self, kin: Kinematics, t: float, jac: np.ndarray, error: np.ndarray,
+             drift: np.ndarray) -> Sample | None:
+        """The generic fill, written out (hands and feet: on every tick)."""
         target = self.target(t)
-        error = target.value - kin.data.oMf[self.frame_id].translation
-        sq = float(error @ error)
-        return jac[:3], self.feedback(target, twist[:3], error, sq, drift[:3]), math.sqrt(sq)
+        self._fill_frame(kin, jac, drift)
+        np.subtract(target.value, kin.data.oMf[self.frame_id].translation, out=error)
+        return target if target.moving else None

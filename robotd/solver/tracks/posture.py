@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 
 from robotd.solver.kinematics import Kinematics
 from robotd.solver.tracks.base import Track
-from robotd.solver.trajectory import Trajectory
+from robotd.solver.trajectory import Sample, Trajectory
 
 
 class PostureTrack(Track):
@@ -26,6 +25,10 @@ class PostureTrack(Track):
         super().__init__(name, trajectory, **kw)
 
     max_error = 0.5  # rad, per joint
+    constant_jacobian = True
+
+    def clip_groups(self) -> list[tuple[int, int, float]]:
+        return [(i, i + 1, self.max_error) for i in range(self.dim)]
 
     def clip_error(self, error: np.ndarray) -> np.ndarray:
         limit = self.max_error
@@ -43,9 +46,9 @@ class PostureTrack(Track):
     def compute_drift(self, kin: Kinematics) -> np.ndarray:
         return self._drift
 
-    def row(self, kin: Kinematics, t: float) -> tuple[np.ndarray, np.ndarray, float]:
-        """The generic row, written out (no drift: the Jacobian is constant)."""
+    def fill(self, kin: Kinematics, t: float, jac: np.ndarray, error: np.ndarray,
+             drift: np.ndarray) -> Sample | None:
+        """The generic fill, written out (J constant, no drift)."""
         target = self.target(t)
-        error = target.value - kin.q[self.idx_q]
-        sq = float(error @ error)
-        return self._jac, self.feedback(target, kin.v[self.idx_v], error, sq), math.sqrt(sq)
+        np.subtract(target.value, kin.q[self.idx_q], out=error)
+        return target if target.moving else None

@@ -1,0 +1,122 @@
+"""The rows of one tick, stacked by level into arrays made once per set of tracks.
+
+Every track writes its Jacobian J, error r_d − r and drift J̇v into its own rows (`Track.fill`);
+the feedback is then computed for all rows at once:
+
+    r̈_ref − J̇v = K_p clip(r_d − r) − K_d J v − J̇v + [r̈_d + K_d ṙ_d]
+
+with clip limiting the norm of each part of a track's error (`Track.clip_groups`), and the
+feed-forward in brackets only for a moving target within `max_error` of the track: a target
+further away is not being followed any more, so the track pulls toward it with a bounded
+acceleration and damps its speed instead of racing after a target it cannot reach (which would
+drive the rest of the body ever faster to keep up).
+
+Levels, in order: strict (the contacts, then tracks of priority `high`), tracks (`low`), posture.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from robotd.solver.kinematics import Kinematics
+    from robotd.solver.tracks.base import Track
+
+
+class RowStack:
+    """Buffers and per-row constants (gains, weights, clip parts) for one ordered set of tracks.
+
+    `assemble` is valid until the next call; the arrays it returns are reused."""
+
+    def __init__(self, nv: int, contacts: Sequence[Track], tracks: Sequence[Track]):
+        levels = (list(contacts) + [t for t in tracks if t.priority == "high"],
+                  [t for t in tracks if t.priority == "low"],
+                  [t for t in tracks if t.priority == "posture"])
+        self.items: list[Track] = [t for level in levels for t in level]
+        sizes = [t.n_rows for t in self.items]
+        self.m_strict, self.m_low, self.m_post = (sum(t.n_rows for t in lv) for lv in levels)
+        m = sum(sizes)
+        starts = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        self.slices = [slice(int(a), int(b)) for a, b in zip(starts[:-1], starts[1:],
+                                                             strict=True)]
+        self.jac = np.zeros((m, nv))
+        self.error = np.zeros(m)
+        self.drift = np.zeros(m)
+        self.names = [t.name for t in self.items]
+        self.kp = np.concatenate([[t.gains.kp] * n for t, n in zip(self.items, sizes,
+                                                                    strict=True)] or [[]])
+        self.kd = np.concatenate([[t.gains.kd] * n for t, n in zip(self.items, sizes,
+                                                                    strict=True)] or [[]])
+        weights = np.concatenate([[1.0 if i < len(levels[0]) else t.weight] * n
+                                  for i, (t, n) in enumerate(zip(self.items, sizes,
+                                                                 strict=True))] or [[]])
+        self.weights = None if np.all(weights == 1.0) else weights
+        self._wcol = None if self.weights is None else self.weights[:, None]
+        self._wjac = np.zeros((m, nv))
+        # Clip parts: (start row, limit) of each, and each row's part.
+        g_start, g_limit, row_part = [], [], np.zeros(m, dtype=int)
+        for t, sl in zip(self.items, self.slices, strict=True):
+            for a, b, limit in t.clip_groups():
+                if not limit > 0:
+                    raise ValueError(f"track {t.name!r}: clip limit must be positive")
+                row_part[sl.start + a: sl.start + b] = len(g_start)
+                g_start.append(sl.start + a)
+                g_limit.append(float(limit))
+        self._g_start = np.array(g_start, dtype=int)
+        self._g_limit = np.array(g_limit)
+        self._row_part = row_part
+        self._t_start = starts[:-1].copy()
+        self._t_limit2 = [t.max_error * t.max_error for t in self.items]
+        # The error each track reports: the norm over its `report_rows`.
+        mask = np.ones(m)
+        for t, sl in zip(self.items, self.slices, strict=True):
+            if t.report_rows is not None:
+                mask[sl] = 0.0
+                mask[sl.start + t.report_rows[0]: sl.start + t.report_rows[1]] = 1.0
+        self._report_mask = None if mask.all() else mask
+        self._fills = [(t.fill, self.jac[sl], self.error[sl], self.drift[sl], i, sl)
+                       for i, (t, sl) in enumerate(zip(self.items, self.slices, strict=True))]
+        self._constant = [(t, sl) for t, sl in zip(self.items, self.slices, strict=True)
+                          if t.constant_jacobian]
+
+    @property
+    def weighted(self) -> bool:
+        return self.weights is not None
+
+    def assemble(self, kin: Kinematics, t: float, v: np.ndarray, weighted: bool = True
+                 ) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
+        """(J, r̈_ref − J̇v, |error| per track) at time t; J and the right-hand side multiplied
+        by the tracks' weights when `weighted`."""
+        if self._constant:
+            for track, sl in self._constant:
+                self.jac[sl] = track.compute_jacobian(kin)
+            self._constant = []
+        moving = []
+        for fill, jac, err, drift, i, sl in self._fills:
+            target = fill(kin, t, jac, err, drift)
+            if target is not None:
+                moving.append((i, sl, target))
+        e = self.error
+        e2 = e * e
+        g_limit = self._g_limit
+        part = g_limit / np.maximum(np.sqrt(np.add.reduceat(e2, self._g_start)), g_limit)
+        rhs = self.kp * e
+        rhs *= part[self._row_part]
+        rhs -= self.kd * (self.jac @ v)
+        rhs -= self.drift
+        t_sq = np.add.reduceat(e2, self._t_start).tolist()
+        for i, sl, target in moving:
+            if t_sq[i] <= self._t_limit2[i]:
+                rhs[sl] += target.acceleration + self.kd[sl.start] * target.velocity
+        if self._report_mask is not None:
+            t_sq = np.add.reduceat(e2 * self._report_mask, self._t_start).tolist()
+        errors = dict(zip(self.names, map(math.sqrt, t_sq), strict=True))
+        if weighted and self.weights is not None:
+            np.multiply(self.jac, self._wcol, out=self._wjac)
+            rhs *= self.weights
+            return self._wjac, rhs, errors
+        return self.jac, rhs, errors
