@@ -105,13 +105,13 @@ class HullCache:
     def __init__(self) -> None:
         self._key: tuple | None = None
         self._idx = np.zeros(0, dtype=int)
-        self._next = np.zeros(0, dtype=int)
+        self._idx_list: list[int] = []
         self._corners = np.zeros((0, 0))
 
     def polygon(self, data, contacts: list) -> np.ndarray:
         if not contacts:
             return np.zeros((0, 2))
-        key = tuple(c.name for c in contacts)
+        key = tuple(map(id, contacts))
         if key != self._key:
             # All soles' corners in one product: [H₁ H₂ …]₂ₓ₄ₙ · blockdiag(C₁, C₂, …).
             blocks = [c.corners_h for c in contacts]
@@ -121,30 +121,34 @@ class HullCache:
                 out[4 * i: 4 * i + 4, col: col + b.shape[1]] = b
                 col += b.shape[1]
             self._corners = out
-            self._idx = np.zeros(0, dtype=int)
+            self._idx_list = []
         pts = np.concatenate([data.oMf[c.frame_id].homogeneous[:2] for c in contacts],
                              axis=1) @ self._corners  # 2×K
         if key == self._key and self._still_hull(pts):
             return pts[:, self._idx].T
         hull = convex_hull(pts.T)
         lookup = {tuple(p): i for i, p in enumerate(pts.T.tolist())}
-        self._idx = np.array([lookup[tuple(p)] for p in hull.tolist()], dtype=int)
-        self._next = np.roll(np.arange(len(self._idx)), -1)
+        self._idx_list = [lookup[tuple(p)] for p in hull.tolist()]
+        self._idx = np.array(self._idx_list, dtype=int)
         self._key = key
         return hull
 
     def _still_hull(self, pts: np.ndarray) -> bool:
-        """Every corner on the inner side of (or on) every edge of the kept hull (2×K points)."""
-        if len(self._idx) < 3:
+        """Every corner on the inner side of (or on) every edge of the kept hull (2×K points;
+        plain Python: a few dozen products, cheaper than numpy's calls)."""
+        idx = self._idx_list
+        if len(idx) < 3:
             return False
-        corners = pts[:, self._idx]
-        edge = corners[:, self._next] - corners
-        normal = edge[::-1] * _LEFT  # inward (left) normals of a CCW polygon, |edge| long
-        side = normal.T @ pts - (normal * corners).sum(axis=0)[:, None]
-        return bool(side.min() >= -1e-13)  # m²: edges ~0.1 m, corners within ~1e-12 m
+        xs, ys = pts.tolist()
+        pairs = list(zip(xs, ys, strict=True))
+        for i, j in zip(idx, idx[1:] + idx[:1], strict=True):
+            ax, ay = xs[i], ys[i]
+            ex, ey = xs[j] - ax, ys[j] - ay
+            for px, py in pairs:
+                if ex * (py - ay) - ey * (px - ax) < -1e-13:  # m²: edges ~0.1 m
+                    return False
+        return True
 
-
-_LEFT = np.array([[-1.0], [1.0]])  # (x, y) → (−y, x) applied to the reversed rows (y, x)
 
 
 def torsion_radius(polygon: np.ndarray, p) -> float:
@@ -195,12 +199,14 @@ def check(wrench: np.ndarray, polygon: np.ndarray, mu: float, com: np.ndarray,
     viability margin."""
     fx, fy, fz, nx, ny, nz = wrench.tolist()
     den = fz if abs(fz) > 1e-9 else 1e-9
-    zmp = np.array([(-ny + z0 * fx) / den, (nx + z0 * fy) / den])
+    zx, zy = (-ny + z0 * fx) / den, (nx + z0 * fy) / den
+    cx, cy, cz = com.tolist()
+    omega = math.sqrt(GRAVITY / max(cz - z0, 1e-3))
+    xx, xy = cx + float(vcom[0]) / omega, cy + float(vcom[1]) / omega
     edges = _edges(polygon) if len(polygon) >= 3 else []
-    margin = signed_margin(polygon, zmp, edges)
-    omega = math.sqrt(GRAVITY / max(float(com[2]) - z0, 1e-3))
-    xi = np.array([com[0] + vcom[0] / omega, com[1] + vcom[1] / omega])
-    xi_margin = signed_margin(polygon, xi, edges)
+    margin = signed_margin(polygon, (zx, zy), edges)
+    xi_margin = signed_margin(polygon, (xx, xy), edges)
+    zmp, xi = np.array([zx, zy]), np.array([xx, xy])
     failed = []
     if not fz > 0:
         failed.append("pull")  # the ground can only push
@@ -209,7 +215,7 @@ def check(wrench: np.ndarray, polygon: np.ndarray, mu: float, com: np.ndarray,
     if margin < 0:
         failed.append("zmp")
     else:
-        yaw = abs(nz - (zmp[0] * fy - zmp[1] * fx))  # about the ZMP
+        yaw = abs(nz - (zx * fy - zy * fx))  # about the ZMP
         # The inscribed disc's capacity first, cheap; the region only when that is not enough.
         if yaw > mu * max(fz, 0.0) * (2.0 / 3.0) * margin and \
                 yaw > yaw_capacity(mu, fz, polygon, zmp):

@@ -37,6 +37,7 @@ class RowStack:
                   [t for t in tracks if t.priority == "low"],
                   [t for t in tracks if t.priority == "posture"])
         self.items: list[Track] = [t for level in levels for t in level]
+        self.signature = self.signature_of(tracks)
         sizes = [t.n_rows for t in self.items]
         self.m_strict, self.m_low, self.m_post = (sum(t.n_rows for t in lv) for lv in levels)
         m = sum(sizes)
@@ -83,9 +84,10 @@ class RowStack:
         self._constant = [(t, sl) for t, sl in zip(self.items, self.slices, strict=True)
                           if t.constant_jacobian]
 
-    @property
-    def weighted(self) -> bool:
-        return self.weights is not None
+    @staticmethod
+    def signature_of(tracks: Sequence[Track]) -> list[tuple]:
+        """What of the tracks shapes a stack besides their identity."""
+        return [(t.priority, t.weight, t.gains, t.n_rows) for t in tracks]
 
     def assemble(self, kin: Kinematics, t: float, v: np.ndarray, weighted: bool = True
                  ) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:

@@ -124,12 +124,12 @@ class Workspace:
         self._zone: tuple[float, np.ndarray, float] | None = None
 
     def stack(self, contacts: Sequence[ContactTrack], tracks: Sequence[Track]) -> RowStack:
-        """The row stack of these contacts and tracks (made on first use; the stack holds the
-        tracks, so the identities in the key stay unique while it is cached)."""
-        key = (tuple((id(c), c.n_rows) for c in contacts),
-               tuple((id(t), t.priority, t.weight, t.gains, t.n_rows) for t in tracks))
+        """The row stack of these contacts and tracks, made on first use. Keyed by identity (the
+        stack holds the tracks, so the identities stay unique while it is cached) and checked
+        against what shapes it (priority, weight, gains, rows), so a changed track is restacked."""
+        key = (tuple(map(id, contacts)), tuple(map(id, tracks)))
         stack = self._stacks.get(key)
-        if stack is None:
+        if stack is None or stack.signature != RowStack.signature_of(tracks):
             if len(self._stacks) >= 16:
                 self._stacks.clear()
             stack = self._stacks[key] = RowStack(self.nv, contacts, tracks)
