@@ -1,8 +1,11 @@
 """The daemon's loop on OP3 against the pty mock (mock in another process), at 200 Hz and
-500 Hz, 60 s each by default: achieved rate, tick jitter p50/p99/max, overruns, solver time, CPU %
-of the daemon. Target: 500 Hz with p99 jitter ≤ 0.3 ms and no overruns on the 2-core machine.
+500 Hz reading present positions every tick, and at 500 Hz reading them every second tick
+(`control.read_every: 2`), 60 s each by default: achieved rate, tick jitter p50/p99/max,
+overruns, solver time, CPU % of the daemon. Target: 500 Hz with p99 jitter ≤ 0.3 ms and no
+overruns on the 2-core machine.
 
-Prints one JSON line: {"200": {...}, "500": {...}}.   Usage: loop.py [SECONDS]
+Prints one JSON line: {"200": {...}, "500": {...}, "500_read_every_2": {...}}.
+Usage: loop.py [SECONDS]
 """
 
 from __future__ import annotations
@@ -28,13 +31,18 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def run(rate: float, seconds: float) -> dict:
+def run(rate: float, seconds: float, read_every: int = 1) -> dict:
     tmp = Path(tempfile.mkdtemp())
     sock = tmp / "robotd.sock"
+    config = CONFIG
+    if read_every != 1:  # the same robot file with the read interval set (it is self-contained)
+        config = tmp / "op3.yaml"
+        config.write_text(CONFIG.read_text().replace(
+            "\ncontrol:\n", f"\ncontrol:\n  read_every: {read_every}\n", 1))
     mock = subprocess.Popen([sys.executable, "-m", "robotd", "mockbus", "--config", str(CONFIG)],
                             stdout=subprocess.PIPE, text=True)
     pty = mock.stdout.readline().strip()
-    daemon = subprocess.Popen([sys.executable, "-m", "robotd", "run", "--config", str(CONFIG),
+    daemon = subprocess.Popen([sys.executable, "-m", "robotd", "run", "--config", str(config),
                                "--port", pty, "--socket", str(sock), "--choreography",
                                str(CHOREO), "--rate", str(rate)],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -65,9 +73,10 @@ def run(rate: float, seconds: float) -> dict:
             "overruns": after["overruns"] - before["overruns"],
             "solver_p50_ms": after["solver_p50_ms"], "solver_p99_ms": after["solver_p99_ms"],
             "tick_work_p99_ms": after["tick_work_p99_ms"], "cpu_percent": round(100 * cpu, 1),
-            "seconds": seconds}
+            "read_every": read_every, "seconds": seconds}
 
 
 if __name__ == "__main__":
     seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 60.0
-    print(json.dumps({str(int(r)): run(r, seconds) for r in (200.0, 500.0)}))
+    print(json.dumps({"200": run(200.0, seconds), "500": run(500.0, seconds),
+                      "500_read_every_2": run(500.0, seconds, read_every=2)}))

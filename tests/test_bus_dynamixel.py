@@ -52,6 +52,23 @@ def test_bring_up_and_read_write(op3):
     assert np.abs(bus.read_present().positions - goals).max() < 0.003
 
 
+def test_nothing_is_sent_while_servos_are_answering(op3):
+    """Half duplex: a write or a command between a read request and its collection first takes
+    the answer off the bus (kept for collect_present), so neither is mistaken for the other."""
+    mock, bus = in_process(op3)
+    bus.configure()
+    bus.request_present()
+    bus.torque(True)  # a write with a status reply: it must not read the servos' answer as it
+    goals = np.array([(j.lower + j.upper) / 2 for j in bus.joints])
+    bus.write_goals(goals)
+    present = bus.collect_present()
+    assert present.method == "fast_sync_read" and present.complete
+    assert all(mock.servos[i].get("torque_enable") == 1 for i in bus.ids)
+    bus.request_present()
+    bus.request_present()  # an answer nobody collected is dropped, not returned later
+    assert bus.collect_present().complete
+
+
 def test_extended_read_gives_velocity_current_temperature(op3):
     _, bus = in_process(op3)
     state = bus.read_present(extended=True).servos[1]

@@ -211,9 +211,9 @@ def test_return_delay_time_shows_in_the_timing(chain):
             ph.read4ByteTxRx(port, 8, PRESENT)
         return (time.perf_counter() - t0) / 20
 
-    slow = round_trip()  # factory default 250 × 2 µs
-    ph.write1ByteTxRx(port, 8, 9, 0)
-    fast = round_trip()
+    slow = min(round_trip() for _ in range(3))  # factory default 250 × 2 µs (best of three:
+    ph.write1ByteTxRx(port, 8, 9, 0)  # a busy machine only ever adds time)
+    fast = min(round_trip() for _ in range(3))
     assert slow - fast > 0.0004
 
 

@@ -132,7 +132,8 @@ class DynamixelBus(Bus):
                      ", ".join(sorted(models)))
         self._conv = JointTicks(self.joints)
         self._goals: sdk.GroupSyncWrite | None = None  # one Sync Write group per open port
-        self._pending: str | None = None
+        self._pending: str | None = None  # a read sent whose answer is not collected yet
+        self._answer: Present | None = None  # … collected early, before a transmission
         self._extended = False
 
     # --- open / close -------------------------------------------------------------------------
@@ -156,6 +157,7 @@ class DynamixelBus(Bus):
                 self._goals.addParam(j.id, [0] * item.size)
 
     def close(self) -> None:
+        self._pending = self._answer = None
         if self.port is not None and self.port.is_open:
             with contextlib.suppress(OSError):
                 self.port.closePort()
@@ -168,6 +170,12 @@ class DynamixelBus(Bus):
         if error & 0x7F:
             raise BusError(f"{what}: {self.ph.getRxPacketError(error)}")
 
+    def _settle(self) -> None:
+        """The bus is half duplex: nothing is sent while servos may still be answering a read.
+        A pending read is collected first, and its answer kept for `collect_present`."""
+        if self._pending is not None:
+            self._answer = self.collect_present()
+
     def _io(self, fn, *args):
         try:
             return fn(*args)
@@ -176,6 +184,7 @@ class DynamixelBus(Bus):
                           f"{exc}") from None
 
     def _write(self, dxl_id: int, item: str, value: int) -> None:
+        self._settle()
         j = self.by_id[dxl_id]
         it = j.servo.item(item)
         fn = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx, 4: self.ph.write4ByteTxRx}
@@ -187,6 +196,7 @@ class DynamixelBus(Bus):
         self._check(result, error, f"servo {dxl_id} ({j.name}): write {item}={value}")
 
     def _read(self, dxl_id: int, item: str) -> int:
+        self._settle()
         j = self.by_id[dxl_id]
         it = j.servo.item(item)
         for _ in range(_RETRIES):
@@ -201,6 +211,7 @@ class DynamixelBus(Bus):
 
     # --- bring-up -----------------------------------------------------------------------------
     def ping_all(self) -> dict[int, int]:
+        self._settle()
         found, problems = {}, []
         for j in self.joints:
             for _ in range(_RETRIES):  # a reply lost to noise is not a missing servo
@@ -262,7 +273,10 @@ class DynamixelBus(Bus):
         return first.address, temp.address + temp.size - first.address
 
     def request_present(self, extended: bool = False) -> None:
-        """Send the read now. With Protocol 2.0 and one table: a Fast Sync Read."""
+        """Send the read now. With Protocol 2.0 and one table: a Fast Sync Read. An earlier
+        answer nobody collected is dropped."""
+        self._settle()
+        self._answer = None
         self._extended = extended
         if self.protocol != 2.0 or not self.uniform:
             self._pending = "per_servo"
@@ -274,6 +288,9 @@ class DynamixelBus(Bus):
         self._pending = "fast_sync_read" if result == _OK else None
 
     def collect_present(self) -> Present:
+        if self._answer is not None:
+            answer, self._answer = self._answer, None
+            return answer
         method = self._pending
         self._pending = None
         raw: dict[int, tuple[int, bytes]] = {}
@@ -346,6 +363,8 @@ class DynamixelBus(Bus):
         return out
 
     def _present(self, raw: dict[int, tuple[int, bytes]], method: str) -> Present:
+        if self.uniform and not self._extended:
+            return self._present_positions(raw, method)
         positions = np.full(len(self.joints), np.nan)
         servos = {}
         for k, j in enumerate(self.joints):
@@ -384,11 +403,33 @@ class DynamixelBus(Bus):
         missing = [i for i in self.ids if i not in raw]
         return Present(time.monotonic(), positions, servos, missing, method)
 
+    def _present_positions(self, raw: dict[int, tuple[int, bytes]], method: str) -> Present:
+        """`_present` for the per-tick read of one table: positions only, converted at once."""
+        signed = self.model.protocol == 2.0
+        rows, ticks, servos = [], [], {}
+        for k, j in enumerate(self.joints):
+            got = raw.get(j.id)
+            if got is None:
+                continue
+            rows.append(k)
+            ticks.append(int.from_bytes(got[1], "little", signed=signed))
+            servos[j.id] = ServoState(j.id, j.name, error=got[0])
+        positions = np.full(len(self.joints), np.nan)
+        if rows:
+            conv = self._conv
+            positions[rows] = conv.offset[rows] + conv.direction[rows] * (
+                np.array(ticks, dtype=float) - conv.centre[rows]) / conv.per_rad[rows]
+            for k, angle in zip(rows, positions[rows].tolist(), strict=True):
+                servos[self.joints[k].id].position = angle
+        missing = [i for i in self.ids if i not in raw]
+        return Present(time.monotonic(), positions, servos, missing, method)
+
     # --- writes -------------------------------------------------------------------------------
     def write_goals(self, angles: np.ndarray) -> None:
         """One Sync Write of every goal. Refuses (ValueError) anything non-finite or outside the
         configured ranges: nothing like that ever reaches a servo."""
         ticks = self._conv.ticks(self._conv.checked(angles))
+        self._settle()
         if not self.uniform:
             for j, t in zip(self.joints, ticks.tolist(), strict=True):
                 self._write(j.id, "goal_position", t)
@@ -408,6 +449,7 @@ class DynamixelBus(Bus):
     def reboot(self, dxl_id: int) -> None:
         if self.protocol != 2.0:
             raise BusError("Protocol 1.0 servos have no Reboot instruction: power-cycle them")
+        self._settle()
         result, error = self._io(self.ph.reboot, self.port, dxl_id)
         self._check(result, error & 0x7F, f"servo {dxl_id}: reboot")
         time.sleep(0.05)  # the servo is back after ~ 30 ms

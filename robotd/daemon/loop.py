@@ -207,18 +207,25 @@ class Daemon:
         return self.exit_code
 
     def _tick(self, now: float) -> None:
+        """Commands, the state's step (the solve, then one Sync Write), the answer to the read
+        sent last tick, the next read. The answer is collected only after the solve, so it has
+        a whole tick to arrive instead of stalling the write (the bus collects it first itself
+        when anything is sent before)."""
         self._tick_index += 1
+        self._commands()
+        if self._stop_requested.is_set() and self.state not in ("stopping", "stopped"):
+            self._begin_stop()
+        try:
+            self._step(now)
+        except BusError as exc:
+            self._bus_error(exc)
         if self.read_pending and self.bus_open:
             self.read_pending = False
             try:
                 self._take_present(self.bus.collect_present())
             except BusError as exc:
                 self._bus_error(exc)
-        self._commands()
-        if self._stop_requested.is_set() and self.state not in ("stopping", "stopped"):
-            self._begin_stop()
         try:
-            self._step(now)
             if self.bus_open and self.state not in ("faulted", "stopped") and (
                     self._tick_index % self.cfg.read_every == 0):
                 self.bus.request_present()
