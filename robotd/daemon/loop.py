@@ -2,8 +2,8 @@
 
 Each tick (absolute deadlines on the monotonic clock; sleep, then spin the last half
 millisecond; missed ticks are skipped and counted, never bursted):
-collect the present positions requested last tick → apply socket commands → solve + integrate
-+ clamp (running) or step a ramp → one sync write of all goals → send the next read request.
+apply socket commands → solve + integrate + clamp (running) or step a ramp → collect the present
+positions requested last tick → one sync write of all goals → send the next read request.
 
 States: starting → ramping → running ⇄ paused / holding → faulted → stopping → stopped.
 """
