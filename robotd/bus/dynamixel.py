@@ -406,21 +406,12 @@ class DynamixelBus(Bus):
     def _present_positions(self, raw: dict[int, tuple[int, bytes]], method: str) -> Present:
         """`_present` for the per-tick read of one table: positions only, converted at once."""
         signed = self.model.protocol == 2.0
-        rows, ticks, servos = [], [], {}
-        for k, j in enumerate(self.joints):
-            got = raw.get(j.id)
-            if got is None:
-                continue
-            rows.append(k)
-            ticks.append(int.from_bytes(got[1], "little", signed=signed))
-            servos[j.id] = ServoState(j.id, j.name, error=got[0])
-        positions = np.full(len(self.joints), np.nan)
-        if rows:
-            conv = self._conv
-            positions[rows] = conv.offset[rows] + conv.direction[rows] * (
-                np.array(ticks, dtype=float) - conv.centre[rows]) / conv.per_rad[rows]
-            for k, angle in zip(rows, positions[rows].tolist(), strict=True):
-                servos[self.joints[k].id].position = angle
+        ticks = np.array([int.from_bytes(raw[j.id][1], "little", signed=signed)
+                          if j.id in raw else np.nan for j in self.joints], dtype=float)
+        positions = self._conv.angles(ticks)  # NaN where missing
+        servos = {j.id: ServoState(j.id, j.name, position=angle, error=raw[j.id][0])
+                  for j, angle in zip(self.joints, positions.tolist(), strict=True)
+                  if j.id in raw}
         missing = [i for i in self.ids if i not in raw]
         return Present(time.monotonic(), positions, servos, missing, method)
 

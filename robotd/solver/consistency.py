@@ -104,8 +104,7 @@ class HullCache:
 
     def __init__(self) -> None:
         self._key: tuple | None = None
-        self._idx = np.zeros(0, dtype=int)
-        self._idx_list: list[int] = []
+        self._idx: list[int] = []  # hull vertices among the corners, counter-clockwise
         self._corners = np.zeros((0, 0))
 
     def polygon(self, data, contacts: list) -> np.ndarray:
@@ -121,22 +120,20 @@ class HullCache:
                 out[4 * i: 4 * i + 4, col: col + b.shape[1]] = b
                 col += b.shape[1]
             self._corners = out
-            self._idx_list = []
         pts = np.concatenate([data.oMf[c.frame_id].homogeneous[:2] for c in contacts],
                              axis=1) @ self._corners  # 2×K
         if key == self._key and self._still_hull(pts):
             return pts[:, self._idx].T
         hull = convex_hull(pts.T)
         lookup = {tuple(p): i for i, p in enumerate(pts.T.tolist())}
-        self._idx_list = [lookup[tuple(p)] for p in hull.tolist()]
-        self._idx = np.array(self._idx_list, dtype=int)
+        self._idx = [lookup[tuple(p)] for p in hull.tolist()]
         self._key = key
         return hull
 
     def _still_hull(self, pts: np.ndarray) -> bool:
         """Every corner on the inner side of (or on) every edge of the kept hull (2×K points;
         plain Python: a few dozen products, cheaper than numpy's calls)."""
-        idx = self._idx_list
+        idx = self._idx
         if len(idx) < 3:
             return False
         xs, ys = pts.tolist()

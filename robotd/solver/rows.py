@@ -48,13 +48,10 @@ class RowStack:
         self.error = np.zeros(m)
         self.drift = np.zeros(m)
         self.names = [t.name for t in self.items]
-        self.kp = np.concatenate([[t.gains.kp] * n for t, n in zip(self.items, sizes,
-                                                                    strict=True)] or [[]])
-        self.kd = np.concatenate([[t.gains.kd] * n for t, n in zip(self.items, sizes,
-                                                                    strict=True)] or [[]])
-        weights = np.concatenate([[1.0 if i < len(levels[0]) else t.weight] * n
-                                  for i, (t, n) in enumerate(zip(self.items, sizes,
-                                                                 strict=True))] or [[]])
+        self.kp = np.repeat([float(t.gains.kp) for t in self.items], sizes)
+        self.kd = np.repeat([float(t.gains.kd) for t in self.items], sizes)
+        weights = np.repeat([1.0] * len(levels[0]) + [float(t.weight) for t in self.items[
+            len(levels[0]):]], sizes)
         self.weights = None if np.all(weights == 1.0) else weights
         self._wcol = None if self.weights is None else self.weights[:, None]
         self._wjac = np.zeros((m, nv))

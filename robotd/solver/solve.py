@@ -121,7 +121,7 @@ class Workspace:
         self.eye_rows = np.eye(self.nv)[self.idx_v]  # row i: θ̈ of joint i
         self.hull = HullCache()
         self._stacks: dict[tuple, RowStack] = {}
-        self._zone: tuple[float, np.ndarray, float] | None = None
+        self._zone: tuple[float, np.ndarray] | None = None
 
     def stack(self, contacts: Sequence[ContactTrack], tracks: Sequence[Track]) -> RowStack:
         """The row stack of these contacts and tracks, made on first use. Keyed by identity (the
@@ -135,13 +135,12 @@ class Workspace:
             stack = self._stacks[key] = RowStack(self.nv, contacts, tracks)
         return stack
 
-    def limit_zone(self, zone: float) -> tuple[np.ndarray, float]:
+    def limit_zone(self, zone: float) -> np.ndarray:
         """Per joint, the width of the zone before a bound where its weight falls (at most a
-        quarter of its range), and the widest."""
+        quarter of its range)."""
         if self._zone is None or self._zone[0] != zone:
-            width = np.minimum(zone, 0.25 * (self.upper - self.lower))
-            self._zone = (zone, width, float(width.max(initial=0.0)))
-        return self._zone[1], self._zone[2]
+            self._zone = (zone, np.minimum(zone, 0.25 * (self.upper - self.lower)))
+        return self._zone[1]
 
 
 def joint_box(ws: Workspace, q: np.ndarray, v: np.ndarray, params: SolverParams
@@ -177,11 +176,8 @@ def joint_box(ws: Workspace, q: np.ndarray, v: np.ndarray, params: SolverParams
     lo = np.maximum(v_lim[n:], -amax)
     lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
     near = np.minimum(dist[:n], dist[n:])
-    zone, widest = ws.limit_zone(params.limit_zone)
-    if min(near.tolist(), default=widest) >= widest:
-        return lo, hi, ws.ones_v
-    s = near / zone
-    if min(s.tolist()) >= 1.0:
+    s = near / ws.limit_zone(params.limit_zone)
+    if min(s.tolist(), default=1.0) >= 1.0:
         return lo, hi, ws.ones_v
     np.minimum(s, 1.0, out=s)  # ≥ 0 already
     smin = params.limit_scale_min
@@ -297,35 +293,26 @@ def _levels(ws: Workspace, stack: RowStack, jac: np.ndarray, rhs: np.ndarray,
     level. The strict levels: contacts and `high` tracks, joint-range rows (`limits`, joint
     index → θ̈), the correction's base rows (`extra`)."""
     m1 = stack.m_strict
-    strict = [(m1, DAMP_EPS)]
-    if limits or extra is not None:
-        jacs, rhss = [jac[:m1]], [rhs[:m1]]
-        if limits:
-            jacs.append(ws.eye_rows[list(limits)])
-            rhss.append(np.fromiter(limits.values(), float, len(limits)))
-            strict.append((len(limits), DAMP_EPS))
-        if extra is not None:
-            jacs.append(extra[0])
-            rhss.append(extra[1])
-            strict.append((len(extra[1]), EXACT_EPS))
-        jacs.append(jac[m1:])
-        rhss.append(rhs[m1:])
-        jac, rhs = np.concatenate(jacs), np.concatenate(rhss)
-    fast = stacked_levels(start, jac, rhs, scale, strict, stack.m_low, stack.m_post,
-                          params.sr_k0, params.sr_w0)
+    strict_jac, strict_rhs, eps = [jac[:m1]], [rhs[:m1]], [DAMP_EPS]
+    if limits:
+        strict_jac.append(ws.eye_rows[list(limits)])
+        strict_rhs.append(np.fromiter(limits.values(), float, len(limits)))
+        eps.append(DAMP_EPS)
+    if extra is not None:
+        strict_jac.append(extra[0])
+        strict_rhs.append(extra[1])
+        eps.append(EXACT_EPS)
+    all_jac, all_rhs = jac, rhs
+    if len(eps) > 1:
+        all_jac = np.concatenate(strict_jac + [jac[m1:]])
+        all_rhs = np.concatenate(strict_rhs + [rhs[m1:]])
+    fast = stacked_levels(start, all_jac, all_rhs, scale,
+                          [(len(r), e) for r, e in zip(strict_rhs, eps, strict=True)],
+                          stack.m_low, stack.m_post, params.sr_k0, params.sr_w0)
     if fast is not None:
         return fast[0], fast[1], fast[2], m1
-    # The stacked rows split back into their levels (strict ones in order) for the fallback.
-    m_strict = sum(size for size, _ in strict)
-    rows = _Rows.split(stack, np.delete(jac, np.s_[m1:m_strict], axis=0),
-                       np.delete(rhs, np.s_[m1:m_strict]))
-    strict_jac, strict_rhs, lo = [], [], 0
-    for size, _ in strict:
-        strict_jac.append(jac[lo:lo + size])
-        strict_rhs.append(rhs[lo:lo + size])
-        lo += size
-    return _levels_one_by_one(rows, strict_jac, strict_rhs, [e for _, e in strict], start,
-                              scale, params)
+    return _levels_one_by_one(_Rows.split(stack, jac, rhs), strict_jac, strict_rhs, eps,
+                              start, scale, params)
 
 
 def _levels_one_by_one(rows: _Rows, strict_jac: list, strict_rhs: list, eps: list[float],
