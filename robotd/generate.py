@@ -35,7 +35,8 @@ class Recorder:
         self.motion = motion
         self.rows: dict[str, list] = {k: [] for k in (
             "t", "q", "v", "a", "zmp", "wrench", "polygon", "valid", "corrected", "track_error",
-            "goal", "com", "capture_point", "zmp_margin", "failed_checks", "damping", "clamped")}
+            "goal", "torque", "com", "capture_point", "zmp_margin", "failed_checks", "damping",
+            "clamped")}
 
     def add(self, t: float, q: np.ndarray, v: np.ndarray, tick) -> None:
         m, sol, r = self.motion, tick.solution, self.rows
@@ -50,7 +51,8 @@ class Recorder:
         r["valid"].append(sol.valid)
         r["corrected"].append(sol.corrected)
         r["track_error"].append([sol.track_errors.get(n, np.nan) for n in m.names])
-        r["goal"].append(tick.q[ws.idx_q].copy())
+        r["goal"].append(tick.goal)
+        r["torque"].append(tick.torque)
         r["com"].append(ws.kin.com()[0].copy())
         r["capture_point"].append(sol.capture_point)
         r["zmp_margin"].append(sol.zmp_margin)

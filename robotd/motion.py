@@ -9,8 +9,10 @@ import numpy as np
 import pinocchio as pin
 
 from robotd.choreography import Choreography
+from robotd.compliance import Compliance
 from robotd.model.robot import Robot
 from robotd.solver import Solution, SolverParams, State, Workspace, integrate, solve
+from robotd.solver.torques import contact_weights, joint_torques
 from robotd.solver.tracks import (
     ComTrack,
     ContactTrack,
@@ -29,6 +31,8 @@ class Tick:
     v: np.ndarray
     solution: Solution
     clamped: np.ndarray  # joints the clamp acted on
+    torque: np.ndarray  # planned joint torques (joint order, N·m)
+    goal: np.ndarray  # what the servos are sent: q + the servos' lead, clamped (joint order)
 
 
 def _base_frame(robot: Robot) -> int:
@@ -58,8 +62,9 @@ def default_tracks(robot: Robot, tracks: list[Track]) -> list[Track]:
         # Pitch and yaw only: a base's roll is often fixed by other tracks already (a head kept
         # level on a robot without a neck roll), and two tracks on one freedom would leave the
         # track level rank deficient.
+        held = any(isinstance(t, FrameOrientationTrack | FramePoseTrack) for t in tracks)
         out.append(FrameOrientationTrack("base_level", base, weight=c.balance.base_weight,
-                                         gains=posture_gains, axes=(1, 2)))
+                                         gains=posture_gains, axes=(1, 2) if held else (0, 1, 2)))
     if not any(isinstance(t, PostureTrack) and t.priority == "posture" for t in tracks):
         ws_idx = [(j.idx_q, j.idx_v) for j in robot.joints]
         out.append(PostureTrack("posture", [i for i, _ in ws_idx], [i for _, i in ws_idx],
@@ -69,10 +74,14 @@ def default_tracks(robot: Robot, tracks: list[Track]) -> list[Track]:
 
 
 class Motion:
-    """Owns the state; `step()` advances one tick."""
+    """Owns the state; `step()` advances one tick. `goal` is what the servos should be sent for
+    the current state (at construction: for holding the initial pose still, so the start-up
+    ramp ends where the first tick continues). `lead` continues the servos' lead of a motion
+    this one replaces."""
 
     def __init__(self, robot: Robot, choreography: Choreography, params: SolverParams,
-                 q: np.ndarray | None = None, v: np.ndarray | None = None):
+                 q: np.ndarray | None = None, v: np.ndarray | None = None,
+                 lead: np.ndarray | None = None):
         self.robot = robot
         self.params = params
         self.ws = Workspace(robot)
@@ -92,6 +101,25 @@ class Motion:
             c.name: ContactTrack.at_current_pose(c, kin, self._contact_gains)
             for c in robot.contacts if c.active}
         self._events = list(choreography.events)
+        self.compliance = Compliance(robot, params.dt)
+        self._winv: tuple[tuple, np.ndarray] = ((), np.zeros(0))
+        if lead is not None:
+            self.compliance.lead = lead.copy()
+        else:
+            a0 = np.zeros(robot.model.nv)
+            tau = self._torques(a0)
+            self.compliance.settle(tau, self.v[self.ws.idx_v], a0[self.ws.idx_v])
+        self.goal = self._goal(self.q)
+
+    def _torques(self, a: np.ndarray) -> np.ndarray:
+        contacts = list(self.contacts.values())
+        key = tuple(map(id, contacts))
+        if self._winv[0] != key:
+            self._winv = (key, contact_weights(contacts))
+        return joint_torques(self.ws, self.q, self.v, a, contacts, self._winv[1])
+
+    def _goal(self, q: np.ndarray) -> np.ndarray:
+        return np.clip(q[self.ws.idx_q] + self.compliance.lead, self.ws.lower, self.ws.upper)
 
     @property
     def names(self) -> list[str]:
@@ -119,8 +147,12 @@ class Motion:
                     list(self.contacts.values()), self.params)
         t = self.t
         if np.all(np.isfinite(sol.a)):
+            tau = self._torques(sol.a)
             self.q, self.v, clamped = integrate(self.ws, self.q, self.v, sol.a, dt)
+            self.compliance.update(tau, self.v[self.ws.idx_v], sol.a[self.ws.idx_v])
         else:
+            tau = np.full(len(self.ws.idx_q), np.nan)
             clamped = np.zeros(len(self.ws.idx_q), dtype=bool)
+        self.goal = self._goal(self.q)
         self.t += dt
-        return Tick(t, self.q, self.v, sol, clamped)
+        return Tick(t, self.q, self.v, sol, clamped, tau, self.goal)

@@ -130,6 +130,19 @@ class BalanceSpec:
     capture_target: float = spec(0.030, unit="m", ge=0,
                                  doc="steering target of the capture point inside the polygon")
     capture_gain: float = spec(1.5, ge=0, doc="capture-point steering gain k")
+    max_tilt: float | None = spec(0.26, unit="rad", gt=0, le=3.1,
+                                  doc="the base link never leans further from upright (null: "
+                                      "no limit)")
+
+
+@dataclass
+class ComplianceSpec:
+    compensate: bool = spec(True, doc="goals lead the planned angles by the servos' deflection "
+                                      "under the planned torques, (τ + damping·v)/kp")
+    gain: float = spec(1.0, ge=0, le=1.5, doc="share of that deflection compensated")
+    max_rate: float = spec(2.0, unit="rad/s", gt=0, le=100,
+                           doc="fastest change of the lead (a stepped acceleration never steps "
+                               "a goal)")
 
 
 @dataclass
@@ -171,6 +184,8 @@ class ControlSpec:
     sr_w0: float = spec(0.001, gt=0, doc="SR-inverse manipulability threshold w0")
     gains: GainsSpec = spec(doc="feedback gains", factory=GainsSpec)
     balance: BalanceSpec = spec(doc="balance (CoM, posture, capture point)", factory=BalanceSpec)
+    compliance: ComplianceSpec = spec(doc="servo sag compensation (feed-forward)",
+                                      factory=ComplianceSpec)
     nominal_posture: dict[str, float] = spec(
         unit="rad", factory=dict,
         doc="joint → angle of the standing pose (others 0, or the range centre if 0 is outside)")

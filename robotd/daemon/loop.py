@@ -72,10 +72,12 @@ class Daemon:
         self.notifier = notifier or Notifier()
         self.joints = [j for j in robot.joints if j.servo is not None]
         self.idx_q = np.array([j.idx_q for j in self.joints], dtype=int)
+        self._servo_k = [k for k, j in enumerate(robot.joints) if j.servo is not None]
         self.lower = np.array([j.lower for j in self.joints])
         self.upper = np.array([j.upper for j in self.joints])
         self.choreography = choreography
         self.motion: Motion | None = None
+        self._motion_started = False
         self.state = "starting"
         self.reason = ""
         self.goals = np.clip(robot.q0[self.idx_q], self.lower, self.upper)
@@ -156,10 +158,8 @@ class Daemon:
                          self.clock.now() + self.cfg.start.ramp_timeout, what)
 
     def _start_motion(self) -> None:
-        self.motion = Motion(self.robot, self.choreography, self.params)
+        self._motion_started = True
         self.state = "running"
-        gc.collect()
-        gc.freeze()  # start-up objects never scanned again
         if not self._ready_sent:
             self.notifier.ready(self._status_line())
             self._ready_sent = True
@@ -172,9 +172,20 @@ class Daemon:
         log.info("resumed")
 
     # --- the loop ---------------------------------------------------------------------------
+    def _motion_goals(self) -> np.ndarray:
+        """The goals of the motion's current state (the servos' lead included)."""
+        assert self.motion is not None
+        return self.motion.goal[self._servo_k]
+
     def run(self) -> int:
+        # The motion is built before the start-up ramp, which ends at its first goals (the
+        # initial pose, with the lead that holds it still), and the start-up objects are frozen
+        # out of the collector before the loop's first tick.
+        self.motion = Motion(self.robot, self.choreography, self.params)
+        gc.collect()
+        gc.freeze()
         try:
-            self._bring_up(self.goals.copy(), self._start_motion, "start-up")
+            self._bring_up(self._motion_goals(), self._start_motion, "start-up")
         except BusError as exc:
             for line in exc.lines:
                 log.error("%s", line)
@@ -277,7 +288,7 @@ class Daemon:
         self.solution = sol
         self.corrected += sol.corrected
         self.invalid += not sol.valid
-        goals = tick.q[self.idx_q]
+        goals = tick.goal[self._servo_k]
         if not (np.all(np.isfinite(sol.a)) and np.all(np.isfinite(goals))):
             self._fault("the solver returned a non-finite result; the last valid goals are held")
             return
@@ -371,7 +382,7 @@ class Daemon:
     def _recover(self, why: str) -> None:
         """Back through the start-up sequence and ramp to the pose the motion holds."""
         target = self.goals.copy()
-        then = self._resume_motion if self.motion is not None else self._start_motion
+        then = self._resume_motion if self._motion_started else self._start_motion
         self._bring_up(target, then, why)
         self.reason = ""
         for k in self.last_seen:
@@ -466,7 +477,8 @@ class Daemon:
         self.choreography = choreo
         if self.motion is not None:
             q = self.motion.q.copy()
-            self.motion = Motion(self.robot, choreo, self.params, q=q)
+            self.motion = Motion(self.robot, choreo, self.params, q=q,
+                                 lead=self.motion.compliance.lead)
         return {"ok": True, "choreography": choreo.name, "duration": choreo.duration}
 
     def _cmd_pause(self) -> dict:

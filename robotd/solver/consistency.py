@@ -232,10 +232,10 @@ def admissible_wrench(chk: Check, polygon: np.ndarray, mu: float, mass: float, c
 
     - f_z is clamped from below (the ground must push at least `fz_min_ratio` m g);
     - the ZMP is pushed back into the polygon (shrunk by `zmp_margin`), by changing the horizontal
-      force so that the moment about the CoM (the rate of angular momentum the motion asked for)
-      stays as it was: the ZMP moves because the CoM accelerates differently (the ankle
-      strategy), not because the trunk is spun (a moment alone would need angular accelerations
-      a small body cannot give);
+      force so that the horizontal moment about the CoM (the rate of change of the centroidal
+      angular momentum) stays as the motion asked: the ZMP moves because the CoM accelerates
+      differently (the ankle strategy), not because the trunk is spun (a moment alone would
+      need angular accelerations a small body cannot give);
     - when the capture point left its margin, the ZMP is chosen to drive it back inside:
       p = ξ + k (ξ − ξ_ref), ξ_ref the capture point clamped `capture_target` inside, and the
       horizontal force is made consistent with it, f_xy = m ω² (c − p)_xy;
@@ -255,12 +255,13 @@ def admissible_wrench(chk: Check, polygon: np.ndarray, mu: float, mass: float, c
         f_xy = mass * omega2 * (com[:2] - p)
     else:
         p = clamp_into(inner, p_old)
-        # The new wrench (f + Δf, n + c × Δf) keeps the moment about the CoM; its ZMP is p for
-        # this Δf_xy (the ZMP formula solved for the horizontal force).
-        dfz, h = fz - f[2], z0 - com[2]
+        # A wrench with its ZMP at p (force f through p, plus a yaw moment) has the moment
+        # (p − c) × f about the CoM; its horizontal part is n_c for this f_xy.
+        h = z0 - com[2]
+        n_c = n[:2] - np.cross(com, f)[:2]
         if abs(h) > 1e-6:
-            f_xy = f[:2] + np.array([p[0] * fz + n[1] - com[0] * dfz - z0 * f[0],
-                                     p[1] * fz - n[0] - com[1] * dfz - z0 * f[1]]) / h
+            f_xy = np.array([n_c[1] + (p[0] - com[0]) * fz,
+                             (p[1] - com[1]) * fz - n_c[0]]) / h
         else:
             f_xy = f[:2]
     limit = 0.9 * mu * fz

@@ -20,6 +20,7 @@ from robotd.solver.kinematics import Kinematics
 from robotd.solver.levels import best_effort_level, stacked_levels, strict_level
 from robotd.solver.linalg import DAMP_EPS
 from robotd.solver.rows import RowStack
+from robotd.solver.tilt import tilt_row
 from robotd.solver.tracks.base import Track
 from robotd.solver.tracks.contact import ContactTrack
 
@@ -49,6 +50,7 @@ class SolverParams:
     max_acceleration: float = 100.0  # rad/s²: no joint is asked for more
     limit_zone: float = 0.15  # rad before a range bound where a joint's weight falls …
     limit_scale_min: float = 0.1  # … to this
+    max_tilt: float | None = 0.26  # rad: the base never leans further from upright (free base)
 
     @classmethod
     def from_robot(cls, robot: Robot, rate_hz: float | None = None, **overrides) -> SolverParams:
@@ -59,7 +61,8 @@ class SolverParams:
                       brake_acceleration=min(c.brake_acceleration, c.max_acceleration),
                       sr_k0=c.sr_k0, sr_w0=c.sr_w0, zmp_margin=b.zmp_margin,
                       capture_margin=b.capture_margin,
-                      capture_target=b.capture_target, capture_gain=b.capture_gain)
+                      capture_target=b.capture_target, capture_gain=b.capture_gain,
+                      max_tilt=b.max_tilt)
         values.update(overrides)
         return cls(**values)
 
@@ -88,7 +91,8 @@ class Solution:
     damping: float  # SR-inverse k used on the track level
     manipulability: float  # w of the track level
     high_rank: int  # numerical rank of the strict rows
-    limited: list[str] = field(default_factory=list)  # joints held at a range bound this tick
+    limited: list[str] = field(default_factory=list)  # joints held at a range bound this tick,
+    # and "base_tilt" when the base was held at its tilt limit
 
 
 class Workspace:
@@ -226,6 +230,11 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
     jac, rhs, errors = stack.assemble(kin, t, v)
     lo, hi, scale = joint_box(ws, q, v, params)
     limits: dict[int, float] = {}
+    tilt = None
+    if ws.free and params.max_tilt is not None:
+        tilt = tilt_row(kin, v, params.max_tilt, params.brake_acceleration,
+                        params.max_acceleration, params.dt)
+    bounds: list[tuple[np.ndarray, float]] = []  # the tilt row, once it binds
 
     def solve_with_limits(extra: tuple[np.ndarray, np.ndarray] | None, offset: np.ndarray):
         """Levels, each in the null space of those before: contacts and user-strict tracks
@@ -239,22 +248,27 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
         start = offset - params.nullspace_damping * damp
         best = None
         for _ in range(params.limit_iterations + 1):
-            result = _levels(ws, stack, jac, rhs, limits, extra, start, scale, params)
+            result = _levels(ws, stack, jac, rhs, limits, bounds, extra, start, scale, params)
             if best is not None and _contact_residual(stack, jac, rhs, result[0]) > 1e-6:
                 break  # these range rows and the contacts cannot all hold: the contacts win
             best = result
-            if not _add_limits(ws, result[0], lo, hi, limits):
+            added = _add_limits(ws, result[0], lo, hi, limits)
+            if tilt is not None and not bounds and float(tilt[0] @ result[0]) > tilt[1] + 1e-9:
+                bounds.append(tilt)
+                added = True
+            if not added:
                 break
         a, k, w, rank = best
         # Last resort when the rows could not all be met: no joint is ever asked for more than
         # max_acceleration. (Range rows that conflict with the contacts give way to them; the
         # integrator's clamp is then the net.)
         joints = a[ws.idx_v]
-        if np.abs(joints).max(initial=0.0) > params.max_acceleration:
+        clipped = bool(np.abs(joints).max(initial=0.0) > params.max_acceleration)
+        if clipped:
             a[ws.idx_v] = np.clip(joints, -params.max_acceleration, params.max_acceleration)
-        return a, k, w, rank
+        return a, k, w, rank, clipped
 
-    a, k, w, rank = solve_with_limits(None, ws.zero_v)
+    a, k, w, rank, _ = solve_with_limits(None, ws.zero_v)
 
     polygon = ws.hull.polygon(kin.data, [c.contact for c in contacts])
     corrected = False
@@ -265,14 +279,11 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
         chk = _check(ws, params, q, v, a, polygon, mu, com, vcom)
         failed = chk.failed
         if params.consistency and not chk.valid:
-            fixed = _correct(ws, params, q, v, chk, polygon, mu, com, solve_with_limits)
-            # A correction that needs more than the joints can give (an infeasible demand: the
-            # base would have to accelerate wildly) is no correction: keep the motion as it was
-            # and report it invalid rather than inject that momentum.
-            if np.abs(fixed[0]).max() <= params.max_acceleration + 1e-9:
-                a, k, w, rank = fixed
+            fixed = _corrected(ws, params, q, v, chk, polygon, mu, com, vcom, solve_with_limits,
+                               limits, bounds)
+            if fixed is not None:
+                (a, k, w, rank), chk = fixed
                 corrected = True
-                chk = _check(ws, params, q, v, a, polygon, mu, com, vcom)
     else:
         chk = Check(np.full(6, np.nan), np.full(2, np.nan), np.nan, np.full(2, np.nan), np.nan,
                     [])
@@ -281,22 +292,28 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
                     failed=list(failed), corrected=corrected, zmp_margin=chk.zmp_margin,
                     capture_point=chk.capture_point, capture_margin=chk.capture_margin,
                     track_errors=errors, damping=k, manipulability=w, high_rank=rank,
-                    limited=[ws.names[i] for i in sorted(limits)])
+                    limited=[ws.names[i] for i in sorted(limits)] + ["base_tilt"] * bool(bounds))
 
 
 def _levels(ws: Workspace, stack: RowStack, jac: np.ndarray, rhs: np.ndarray,
-            limits: dict[int, float], extra: tuple[np.ndarray, np.ndarray] | None,
+            limits: dict[int, float], bounds: list[tuple[np.ndarray, float]],
+            extra: tuple[np.ndarray, np.ndarray] | None,
             start: np.ndarray, scale: np.ndarray, params: SolverParams
             ) -> tuple[np.ndarray, float, float, int]:
     """One pass over the levels: (θ̈, SR damping k and manipulability w of the track level, rank
     of the contact rows). One Cholesky of the stacked rows when that is exact, else level by
     level. The strict levels: contacts and `high` tracks, joint-range rows (`limits`, joint
-    index → θ̈), the correction's base rows (`extra`)."""
+    index → θ̈) and other bound rows (`bounds`: the base's tilt), the correction's base rows
+    (`extra`)."""
     m1 = stack.m_strict
     strict_jac, strict_rhs, eps = [jac[:m1]], [rhs[:m1]], [DAMP_EPS]
     if limits:
         strict_jac.append(ws.eye_rows[list(limits)])
         strict_rhs.append(np.fromiter(limits.values(), float, len(limits)))
+        eps.append(DAMP_EPS)
+    if bounds:
+        strict_jac.append(np.array([row for row, _ in bounds]))
+        strict_rhs.append(np.array([value for _, value in bounds]))
         eps.append(DAMP_EPS)
     if extra is not None:
         strict_jac.append(extra[0])
@@ -367,25 +384,81 @@ def _check(ws: Workspace, params: SolverParams, q, v, a, polygon, mu, com, vcom)
                  params.ground_z, check_capture=params.capture, zmp_margin=params.zmp_margin)
 
 
+def _corrected(ws: Workspace, params: SolverParams, q, v, chk: Check, polygon, mu, com, vcom,
+               solve_with_limits, limits: dict, bounds: list):
+    """The correction: the rows for every check the motion failed, and if the re-solve then
+    fails others, their rows too (once). A correction that needs more than `max_acceleration`
+    of any joint (an infeasible demand: the base or a joint would have to accelerate wildly, or
+    a joint at its bound leaves the rest too little) is no correction: then the motion is kept
+    as it was and reported invalid rather than inject that momentum. (Dropping the capture rows
+    then, to keep at least the ZMP inside, was tried: it lets the CoM run outward, as METHOD.md
+    warns, and the next ticks fail worse.) Returns ((θ̈, k, w, rank), its check) or None; both
+    tries start from the joint-range rows of the uncorrected solve."""
+    rows_for = set(chk.failed)
+    saved_limits, saved_bounds = dict(limits), list(bounds)
+    result = None
+    for _ in range(2):
+        limits.clear()
+        limits.update(saved_limits)
+        bounds[:] = saved_bounds
+        *fixed, clipped = _correct(ws, params, q, v, chk, polygon, mu, com, solve_with_limits,
+                                   rows_for)
+        if clipped or np.abs(fixed[0]).max() > params.max_acceleration + 1e-9:
+            break
+        after = _check(ws, params, q, v, fixed[0], polygon, mu, com, vcom)
+        result = (tuple(fixed), after)
+        invalid = {f for f in after.failed if f in _VALIDITY}
+        if invalid <= rows_for:
+            break
+        rows_for |= invalid
+    return result
+
+
 def _correct(ws: Workspace, params: SolverParams, q, v, chk: Check, polygon, mu, com,
-             solve_with_limits):
-    """Section 3: an admissible wrench w* for the figure as one rigid body; the six base rows
-    A_B θ̈ = w* − b_B added to the strict rows; the solve run on the difference from the
-    rigid-body motion θ̈_rb (base acceleration from the locked-joint inertia, joints at rest)."""
-    target, _ = admissible_wrench(chk, polygon, mu, ws.mass, com, zmp_margin=params.zmp_margin,
+             solve_with_limits, rows_for: set[str]):
+    """Section 3: an admissible wrench w* for the figure as one rigid body (`admissible_wrench`)
+    and the rigid-body motion θ̈_rb that realises it (base acceleration from the locked-joint
+    inertia, joints at rest); then the solve again from θ̈_rb with strict rows on the contact
+    wrench w(θ̈) = X_B (A_B θ̈ + b_B) (world frame, X_B the base's force transform):
+    - always its ZMP at p*, the ZMP of w*: n_x − p_y f_z + z₀ f_y = 0, n_y − z₀ f_x + p_x f_z = 0;
+    - its force f = f* when the motion pulled, slipped or let the capture point out
+      (`rows_for` holds "pull", "friction" or "capture"): f_xy = m ω² (c − p*) steers the
+      capture point back, and the ground pushes at least 0.2 m g;
+    - its yaw moment about p* limited as in w* when "yaw" failed.
+    Only these rows, not all six base rows of the paper: the moment about the CoM (the rate of
+    the centroidal angular momentum) stays free for the tracks below. Fixed to the uncorrected
+    motion's, it had to be made by spinning the trunk while the CoM decelerated (a fast sway
+    rolled the OP3's trunk to 15°), and fixed to zero it was over-constrained. The rows join the
+    strict levels just below contacts and joint ranges: when they conflict (a joint at its
+    bound), the ranges and contacts win and the wrench is met as closely as the remaining
+    freedom allows."""
+    target, p = admissible_wrench(chk, polygon, mu, ws.mass, com, zmp_margin=params.zmp_margin,
                                   capture_target=params.capture_target,
                                   capture_gain=params.capture_gain, z0=params.ground_z)
-    target_base = ws.kin.data.oMi[1].actInv(pin.Force(target)).vector
     mass_rows = pin.crba(ws.model, ws.dyn, q)[:6]
     bias = pin.rnea(ws.model, ws.dyn, q, v, ws.zero_v)[:6]
     a_rb = np.zeros(ws.nv)
+    target_base = ws.kin.data.oMi[1].actInv(pin.Force(target)).vector
     a_rb[:6] = np.linalg.solve(mass_rows[:, :6], target_base - bias)
-    # In terms of θ̈ = θ̈_rb + Δ the base rows read A_B Δ = 0; other rows lose their θ̈_rb part.
-    # The base rows form a strict level of their own just below contacts and joint ranges: when
-    # they conflict (a joint at its bound), the ranges and contacts win and the wrench is met as
-    # closely as the remaining freedom allows.
+    xf = ws.kin.data.oMi[1].toDualActionMatrix()  # base-frame wrench → world, about the origin
+    z0, (px, py) = params.ground_z, p
+    sel = [[0.0, z0, -py, 1.0, 0.0, 0.0], [-z0, 0.0, px, 0.0, 1.0, 0.0]]
+    goal = [0.0, 0.0]
     # Rows scaled to accelerations (forces by m, moments by m h²) so that the strict solver's
     # damping of small singular values means the same here as for the kinematic rows.
     h = max(com[2] - params.ground_z, 0.05)
-    scale = np.repeat([1.0 / ws.mass, 1.0 / (ws.mass * h * h)], 3)[:, None]
-    return solve_with_limits((scale * mass_rows, scale[:, 0] * (target_base - bias)), a_rb)
+    moment_scale, force_scale = 1.0 / (ws.mass * h * h), 1.0 / ws.mass
+    scales = [moment_scale, moment_scale]
+    if rows_for & {"pull", "friction", "capture"}:
+        sel += np.eye(6)[:3].tolist()
+        goal += target[:3].tolist()
+        scales += [force_scale] * 3
+    if "yaw" in rows_for:
+        sel.append([py, -px, 0.0, 0.0, 0.0, 1.0])
+        goal.append(float(target[5] - (px * target[1] - py * target[0])))
+        scales.append(moment_scale)
+    sel_m = np.array(sel) @ xf
+    sc = np.array(scales)
+    rows = sc[:, None] * (sel_m @ mass_rows)
+    rhs = sc * (np.array(goal) - sel_m @ bias)
+    return solve_with_limits((rows, rhs), a_rb)

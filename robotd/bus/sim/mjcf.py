@@ -15,42 +15,19 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 import pinocchio as pin
 
-from robotd.model.robot import Joint, Robot
+from robotd.model.actuators import actuator_figures
+from robotd.model.robot import Robot
 
 MIN_MASS = 1e-4  # kg given to massless links
 MIN_INERTIA = 1e-8  # kg·m²
 SOLE_THICKNESS = 0.004  # m of the sole boxes (above the sole plane)
 CORNER_RADIUS = 0.002  # m of the corner spheres of non-rectangular soles
 FLOOR = "floor"
-
-
-@dataclass(frozen=True)
-class ActuatorFigures:
-    """A simulated servo, SI units."""
-
-    kp: float  # N·m/rad
-    torque: float  # N·m, limit of the position actuator
-    damping: float  # N·m·s/rad
-    armature: float  # kg·m²
-    frictionloss: float  # N·m
-
-
-def actuator_figures(robot: Robot, joint: Joint) -> ActuatorFigures:
-    """The servo model's figures (ServoModel.sim_kp, sim_damping, sim_armature) with the config's
-    `sim.actuator` overrides, and over those its `sim.joints` ones for this joint."""
-    servo, sim = joint.servo, robot.config.sim
-    values = {"kp": servo.sim_kp, "torque": servo.stall_torque_nm, "damping": servo.sim_damping,
-              "armature": servo.sim_armature, "frictionloss": 0.0075 * servo.stall_torque_nm}
-    for over in (sim.actuator, sim.joints.get(joint.name)):
-        if over is not None:
-            values.update({k: getattr(over, k) for k in values if getattr(over, k) is not None})
-    return ActuatorFigures(**values)
 
 
 def _v(x) -> str:
