@@ -155,6 +155,7 @@ def test_start_ramp_run_target_record_and_stop(rig_factory, tmp_path):
 
     with np.load(rec) as f:
         assert f["goal"].shape[1] == 20 and f["valid"].all() and len(f["t"]) == stopped["ticks"]
+        assert f["torque"].shape == f["goal"].shape and np.isfinite(f["torque"]).all()
 
     robot = load_robot(rig.config)
     ev = rig.events()
@@ -170,6 +171,15 @@ def test_start_ramp_run_target_record_and_stop(rig_factory, tmp_path):
         lo, hi = sorted(j.servo.rad_to_ticks(x, j.direction, j.offset) for x in
                         (j.lower, j.upper))
         assert abs(writes[0]["values"][str(j.id)] - min(max(present, lo), hi)) <= 1, j.name
+    # No goal ever jumps: not when the ramp hands over to the motion (its first goals carry the
+    # servos' lead, and the ramp ends there), not anywhere else. The ramp moves 2 rad/s (10 mrad
+    # a tick), the motion less.
+    ticks_per_rad = {j.id: abs(j.servo.rad_to_ticks(1.0, j.direction, j.offset)
+                               - j.servo.rad_to_ticks(0.0, j.direction, j.offset))
+                     for j in robot.joints}
+    for j in robot.joints:
+        seq = np.array([w["values"][str(j.id)] for w in writes], dtype=float)
+        assert np.abs(np.diff(seq)).max() / ticks_per_rad[j.id] < 0.02, j.name
     # Every goal ever written is inside its range.
     for j in robot.joints:
         lo, hi = sorted(j.servo.rad_to_ticks(x, j.direction, j.offset) for x in

@@ -106,15 +106,43 @@ def test_high_priority_rows_are_met_exactly(robots):
             assert np.abs(jac @ tick.solution.a - rhs).max() < 1e-8, row.name
 
 
-def test_fast_motion_needs_the_consistency_check(robots):
-    _, _, loose = run(robots, "human34", "human34_fast_reach", consistency=False)
-    r, _, tight = run(robots, "human34", "human34_fast_reach", consistency=True)
+@pytest.mark.parametrize("robot,choreo", [("human34", "human34_fast_reach"),
+                                          ("op3", "op3_fast_sway")])
+def test_fast_motion_needs_the_consistency_check(robots, robot, choreo):
+    """Planned without the check the ZMP leaves the polygon; the consistent plan keeps it at
+    least `balance.zmp_margin` inside (the correction's ZMP rows hold exactly) at every tick."""
+    _, _, loose = run(robots, robot, choreo, consistency=False)
+    r, _, tight = run(robots, robot, choreo, consistency=True)
     out = independent(r, loose)["margin"]
     ins = independent(r, tight)["margin"]
     assert out.min() < -0.01, "the kinematic-only baseline should put the ZMP outside"
-    assert ins.min() > 0, f"consistent run left the polygon by {-ins.min() * 1e3:.1f} mm"
+    margin = r.config.control.balance.zmp_margin
+    assert ins.min() > margin - 1e-4, f"consistent run came {ins.min() * 1e3:.1f} mm from the edge"
     assert tight["corrected"].any() and tight["valid"].all()
     assert not loose["valid"].all()
+
+
+def _tilt(q: np.ndarray) -> float:
+    """Angle of the base's z axis from world z (the free-flyer's quaternion in q[3:7])."""
+    rot = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+    return float(np.arccos(np.clip(rot[2, 2], -1.0, 1.0)))
+
+
+def test_base_never_leans_past_its_tilt_limit(robots):
+    """The fast rock's correction steers the capture point back by pitching the trunk (the hip
+    strategy): 43° without a limit. The base's tilt row holds it at `balance.max_tilt`; the
+    tilt is recomputed from q."""
+    r, _, rec = run(robots, "op3", "op3_fast_rock")
+    limit = r.config.control.balance.max_tilt
+    tilts = np.array([_tilt(q) for q in rec["q"]])
+    assert limit - 0.02 < tilts.max() <= limit + 1e-3
+    r.config.control.balance.max_tilt = None
+    try:
+        c = load_choreography(CHOREO / "op3_fast_rock.yaml", r)
+        loose = generate(r, c, SolverParams.from_robot(r))
+    finally:
+        r.config.control.balance.max_tilt = limit
+    assert max(_tilt(q) for q in loose["q"]) > limit + 0.2
 
 
 def test_unreachable_target_degrades_smoothly(robots):

@@ -42,11 +42,19 @@ def joint_torques(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray,
                   contacts: Sequence[ContactTrack], winv: np.ndarray | None = None
                   ) -> np.ndarray:
     """τ of every configured joint (joint order, N·m or N) for θ̈ `a` at (q, v) with `contacts`
-    carrying the rest; `winv` is `contact_weights(contacts)` when the caller keeps it. Reads the
-    contact Jacobians from `ws.kin`, updated here unless it already holds this q."""
+    carrying the rest; `winv` is `contact_weights(contacts)` when the caller keeps it."""
+    return generalized_forces(ws, q, v, a, contacts, winv)[0][ws.idx_v]
+
+
+def generalized_forces(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray,
+                       contacts: Sequence[ContactTrack], winv: np.ndarray | None = None
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """(τ over all nv velocities, the contacts' wrenches k×6 [f; n] at their sole frames in
+    world axes). τ's base rows vanish when the contacts can carry the motion. Reads the contact
+    Jacobians from `ws.kin`, updated here unless it already holds this q."""
     tau = pin.rnea(ws.model, ws.dyn, q, v, a)
     if not ws.free or not contacts:
-        return tau[ws.idx_v]  # an airborne robot: the base rows cannot be met, the joints' can
+        return tau, np.zeros((0, 6))  # an airborne robot: the base rows cannot be met
     kin = ws.kin if ws.kin.q is q else ws.kin.update(q, v)
     jac = np.vstack([kin.frame(c.frame_id)[0] for c in contacts])  # 6k × nv
     if winv is None:
@@ -56,8 +64,8 @@ def joint_torques(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray,
     g = jac[:, :6].T  # 6 × 6k: the contacts' wrenches on the base
     gw = g * winv
     lam = winv * (g.T @ np.linalg.solve(gw @ g.T, tau[:6]))
-    tau -= jac.T @ lam
-    return tau[ws.idx_v]
+    tau = tau - jac.T @ lam
+    return tau, lam.reshape(-1, 6)
 
 
 def load_shares(kin, contacts: Sequence[ContactTrack], base_wrench: np.ndarray) -> np.ndarray:
