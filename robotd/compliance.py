@@ -49,7 +49,9 @@ class Compliance:
         lead += self.damping * v
         lead /= self.kp
         lead *= self.gain
-        return np.clip(lead, -self.limit, self.limit)
+        np.minimum(lead, self.limit, out=lead)  # (np.clip costs several times more)
+        np.maximum(lead, -self.limit, out=lead)
+        return lead
 
     def settle(self, tau: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """Start from the lead of (τ, θ̇, θ̈) at once (the start-up ramp goes there)."""
@@ -59,6 +61,9 @@ class Compliance:
     def update(self, tau: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """This tick's lead: toward that of (τ, θ̇, θ̈) by at most `max_rate` · dt."""
         target = self.target_lead(tau, v, a)
-        if np.all(np.isfinite(target)):
-            self.lead = self.lead + np.clip(target - self.lead, -self.step, self.step)
+        if np.isfinite(target).all():
+            target -= self.lead
+            np.minimum(target, self.step, out=target)
+            np.maximum(target, -self.step, out=target)
+            self.lead = self.lead + target
         return self.lead

@@ -12,7 +12,7 @@ from robotd.choreography import Choreography
 from robotd.compliance import Compliance
 from robotd.model.robot import Robot
 from robotd.solver import Solution, SolverParams, State, Workspace, integrate, solve
-from robotd.solver.torques import contact_weights, joint_torques
+from robotd.solver.torques import ContactSplit, joint_torques
 from robotd.solver.tracks import (
     ComTrack,
     ContactTrack,
@@ -102,7 +102,7 @@ class Motion:
             for c in robot.contacts if c.active}
         self._events = list(choreography.events)
         self.compliance = Compliance(robot, params.dt)
-        self._winv: tuple[tuple, np.ndarray] = ((), np.zeros(0))
+        self._split: tuple[tuple, ContactSplit] = ((), ContactSplit([]))
         if lead is not None:
             self.compliance.lead = lead.copy()
         else:
@@ -114,12 +114,15 @@ class Motion:
     def _torques(self, a: np.ndarray) -> np.ndarray:
         contacts = list(self.contacts.values())
         key = tuple(map(id, contacts))
-        if self._winv[0] != key:
-            self._winv = (key, contact_weights(contacts))
-        return joint_torques(self.ws, self.q, self.v, a, contacts, self._winv[1])
+        if self._split[0] != key:
+            self._split = (key, ContactSplit(contacts))
+        return joint_torques(self.ws, self.q, self.v, a, self._split[1])
 
     def _goal(self, q: np.ndarray) -> np.ndarray:
-        return np.clip(q[self.ws.idx_q] + self.compliance.lead, self.ws.lower, self.ws.upper)
+        goal = q[self.ws.idx_q] + self.compliance.lead
+        np.minimum(goal, self.ws.upper, out=goal)
+        np.maximum(goal, self.ws.lower, out=goal)
+        return goal
 
     @property
     def names(self) -> list[str]:

@@ -17,7 +17,7 @@ from robotd.motion import Motion
 from robotd.simulate import simulate, summary
 from robotd.solver import SolverParams, Workspace
 from robotd.solver.consistency import signed_margin
-from robotd.solver.torques import generalized_forces, load_shares
+from robotd.solver.torques import ContactSplit, generalized_forces, load_shares
 from tests.conftest import CONFIGS, OP3_MJCF
 
 CHOREO = CONFIGS / "choreography"
@@ -53,7 +53,7 @@ joints:
     arm = load_robot(cfg)
     q = arm.q0.copy()
     q[0] = 0.4
-    got = generalized_forces(Workspace(arm), q, np.zeros(1), np.zeros(1), [])[0]
+    got = generalized_forces(Workspace(arm), q, np.zeros(1), np.zeros(1), ContactSplit([]))[0]
     assert got == pytest.approx(pin.computeGeneralizedGravity(arm.model, arm.model.createData(),
                                                               q))
     # 0.2 kg at 0.1 m, the arm 0.4 rad off the horizontal: m g l cos(0.4).
@@ -70,11 +70,12 @@ def test_contact_split_balances_the_base_and_keeps_each_sole_feasible(op3):
                    SolverParams.from_robot(robot))
     m = _motion(robot, "op3_fast_sway")
     contacts = list(m.contacts.values())
+    split = ContactSplit(contacts)
     data = robot.model.createData()
     on_one_foot = 0
     for q, v, a in zip(rec["q"][::3], rec["v"][::3], rec["a"][::3], strict=True):
         m.ws.kin.update(q, v)
-        tau, lam = generalized_forces(m.ws, q, v, a, contacts)
+        tau, lam = generalized_forces(m.ws, q, v, a, split)
         assert np.abs(tau[:6]).max() < 1e-9 * robot.mass * 9.81
         base = pin.rnea(robot.model, data, q, v, a)[:6]
         pin.framesForwardKinematics(robot.model, data, q)
@@ -90,7 +91,7 @@ def test_contact_split_balances_the_base_and_keeps_each_sole_feasible(op3):
                 local = m_f.rotation[:2, :2].T @ (cop_world - p[:2])
                 assert signed_margin(c.contact.polygon, local) > -2e-3
         assert total == pytest.approx(world, abs=1e-7 * robot.mass * 9.81)
-        shares = load_shares(m.ws.kin, contacts, base)
+        shares = load_shares(m.ws.kin, split, base)
         if shares.max() > 0.95:
             on_one_foot += 1
             assert lam[:, 2].min() < 0.1 * robot.mass * 9.81

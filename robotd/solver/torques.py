@@ -15,76 +15,105 @@ loaded one cannot give. It is not a friction-cone QP. A fixed-base robot's torqu
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dposv
 
-from robotd.solver.consistency import clamp_into
 from robotd.solver.solve import Workspace
 from robotd.solver.tracks.contact import ContactTrack
 
 SHARE_EPS = 0.001  # m: the ZMP this near a sole counts as on it
 
 
-def contact_weights(contacts: Sequence[ContactTrack]) -> np.ndarray:
-    """Per contact, the inverse weights of its wrench [f; n] before the shares: 1 for forces, ρ²
-    for moments."""
-    out = []
-    for c in contacts:
-        corners = c.contact.polygon
-        rho2 = float(np.mean(np.sum((corners - corners.mean(axis=0)) ** 2, axis=1))) / 2.0
-        out.append(np.r_[np.ones(3), np.full(3, max(rho2, 1e-6))])
-    return np.concatenate(out) if out else np.zeros(0)
+class ContactSplit:
+    """The constants of one set of contacts: per contact the inverse weights of its wrench
+    [f; n] before the shares (1 for forces, ρ² for moments) and its sole's edges in the sole
+    frame (inward normal, offset), for the ZMP's distance to it."""
+
+    def __init__(self, contacts: Sequence[ContactTrack]):
+        self.contacts = list(contacts)
+        winv, self.edges = [], []
+        for c in self.contacts:
+            corners = c.contact.polygon
+            rho2 = float(np.mean(np.sum((corners - corners.mean(axis=0)) ** 2, axis=1))) / 2.0
+            winv.append(np.r_[np.ones(3), np.full(3, max(rho2, 1e-6))])
+            edges = []
+            pts = corners.tolist()
+            for (ax, ay), (bx, by) in zip(pts, pts[1:] + pts[:1], strict=True):
+                length = math.hypot(bx - ax, by - ay)
+                if length > 1e-12:
+                    nx, ny = -(by - ay) / length, (bx - ax) / length  # inward (CCW polygon)
+                    edges.append((nx, ny, nx * ax + ny * ay))
+            self.edges.append(edges)
+        self.winv = np.concatenate(winv) if winv else np.zeros(0)
+        self._jac: np.ndarray | None = None
+
+    def jacobian(self, kin) -> np.ndarray:
+        """The contacts' Jacobians stacked (6k × nv), into one buffer."""
+        if self._jac is None:
+            self._jac = np.empty((6 * len(self.contacts), kin.model.nv))
+        for i, c in enumerate(self.contacts):
+            self._jac[6 * i:6 * i + 6] = kin.frame(c.frame_id)[0]
+        return self._jac
 
 
 def joint_torques(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray,
-                  contacts: Sequence[ContactTrack], winv: np.ndarray | None = None
-                  ) -> np.ndarray:
-    """τ of every configured joint (joint order, N·m or N) for θ̈ `a` at (q, v) with `contacts`
-    carrying the rest; `winv` is `contact_weights(contacts)` when the caller keeps it."""
-    return generalized_forces(ws, q, v, a, contacts, winv)[0][ws.idx_v]
+                  split: ContactSplit) -> np.ndarray:
+    """τ of every configured joint (joint order, N·m or N) for θ̈ `a` at (q, v) with the
+    contacts of `split` carrying the rest."""
+    return generalized_forces(ws, q, v, a, split)[0][ws.idx_v]
 
 
 def generalized_forces(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray,
-                       contacts: Sequence[ContactTrack], winv: np.ndarray | None = None
-                       ) -> tuple[np.ndarray, np.ndarray]:
+                       split: ContactSplit) -> tuple[np.ndarray, np.ndarray]:
     """(τ over all nv velocities, the contacts' wrenches k×6 [f; n] at their sole frames in
     world axes). τ's base rows vanish when the contacts can carry the motion. Reads the contact
     Jacobians from `ws.kin`, updated here unless it already holds this q."""
     tau = pin.rnea(ws.model, ws.dyn, q, v, a)
+    contacts = split.contacts
     if not ws.free or not contacts:
         return tau, np.zeros((0, 6))  # an airborne robot: the base rows cannot be met
     kin = ws.kin if ws.kin.q is q else ws.kin.update(q, v)
-    jac = np.vstack([kin.frame(c.frame_id)[0] for c in contacts])  # 6k × nv
-    if winv is None:
-        winv = contact_weights(contacts)
+    jac = split.jacobian(kin)  # 6k × nv
+    winv = split.winv
     if len(contacts) > 1:
-        winv = winv * np.repeat(load_shares(kin, contacts, tau[:6]), 6)
+        winv = winv * np.repeat(load_shares(kin, split, tau[:6]), 6)
     g = jac[:, :6].T  # 6 × 6k: the contacts' wrenches on the base
     gw = g * winv
-    lam = winv * (g.T @ np.linalg.solve(gw @ g.T, tau[:6]))
+    _, x, info = dposv(gw @ g.T, tau[:6])  # the 6×6 normal matrix is positive definite
+    if info != 0:
+        x = np.linalg.lstsq(gw @ g.T, tau[:6], rcond=None)[0]
+    lam = winv * (g.T @ x)
     tau = tau - jac.T @ lam
     return tau, lam.reshape(-1, 6)
 
 
-def load_shares(kin, contacts: Sequence[ContactTrack], base_wrench: np.ndarray) -> np.ndarray:
+def load_shares(kin, split: ContactSplit, base_wrench: np.ndarray) -> np.ndarray:
     """Each contact's share of the load (sums to 1) from the distances d_i of the ZMP of the
-    total contact wrench to the soles (world xy): ∝ Π_{j≠i} (d_j + ε), so a sole the ZMP is on
-    takes (nearly) all of it and the shares move continuously as the ZMP crosses between soles.
-    Equal shares when the contacts do not push (f_z ≤ 0)."""
+    total contact wrench to the soles: ∝ Π_{j≠i} (d_j + ε), so a sole the ZMP is on takes
+    (nearly) all of it and the shares move continuously as the ZMP crosses between soles. The
+    distance is the largest of the ZMP's distances outside the sole's edge lines, in the sole
+    frame (exact along the edges, a little short of the true distance off a corner). Equal
+    shares when the contacts do not push (f_z ≤ 0). Plain Python: a few corners."""
     w = kin.data.oMi[1].act(pin.Force(base_wrench))
-    f, n = w.linear, w.angular
-    k = len(contacts)
-    if not f[2] > 1e-9:
+    fx, fy, fz = w.linear.tolist()
+    nx, ny, _ = w.angular.tolist()
+    k = len(split.contacts)
+    if not fz > 1e-9:
         return np.full(k, 1.0 / k)
-    dist = np.empty(k)
-    for i, c in enumerate(contacts):
+    dist = []
+    for c, edges in zip(split.contacts, split.edges, strict=True):
         m = kin.placement(c.frame_id)
-        corners = m.rotation[:2] @ c.contact.corners.T + m.translation[:2, None]
-        z = float(m.translation[2])
-        p = np.array([(z * f[0] - n[1]) / f[2], (z * f[1] + n[0]) / f[2]])
-        dist[i] = float(np.linalg.norm(p - clamp_into(corners.T, p))) + SHARE_EPS
-    prod = np.prod(dist)
-    shares = prod / dist
-    return shares / shares.sum()
+        (r00, r01, _), (r10, r11, _), _ = m.rotation.tolist()
+        tx, ty, z = m.translation.tolist()
+        dx, dy = (z * fx - ny) / fz - tx, (z * fy + nx) / fz - ty
+        lx, ly = r00 * dx + r10 * dy, r01 * dx + r11 * dy  # the ZMP in the sole frame
+        outside = max(c0 - ex * lx - ey * ly for ex, ey, c0 in edges)
+        dist.append(max(outside, 0.0) + SHARE_EPS)
+    prod = math.prod(dist)
+    shares = [prod / d for d in dist]
+    total = sum(shares)
+    return np.array([x / total for x in shares])
