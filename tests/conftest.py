@@ -58,6 +58,28 @@ def mini() -> dict:
     return copy.deepcopy(MINI)
 
 
+def one_link_arm(path: Path, joint: str, *, axis=(0, 0, 1), mass: float = 0.05,
+                 com_x: float = 0.05, extra: str = "") -> Path:
+    """The smallest fixed-base robot, written to `path`: one link on joint j1 (`joint`: the
+    config's mapping for it, e.g. "{id: 3, servo: AX-12A, range: [-1.5, 1.5]}")."""
+    path.write_text(f"""
+name: arm
+model:
+  fixed_base: true
+  links:
+    - {{name: base, mass: 0.1, inertia: [1e-4, 0, 0, 1e-4, 0, 1e-4]}}
+    - name: l1
+      parent: base
+      joint: {{name: j1, type: revolute, axis: {list(axis)}, limit: [-2, 2]}}
+      mass: {mass}
+      com: [{com_x}, 0, 0]
+      inertia: [1e-5, 0, 0, 1e-5, 0, 1e-5]
+joints:
+  j1: {joint}
+{extra}""")
+    return path
+
+
 def write_yaml(path: Path, data: dict) -> Path:
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path

@@ -16,7 +16,7 @@ from robotd.bus.base import BusError, BusGone
 from robotd.bus.dynamixel import DynamixelBus
 from robotd.bus.mock import Faults, MockBus, MockPort, Window
 from robotd.model import load_robot
-from tests.conftest import CONFIGS, ROOT, run_robotd
+from tests.conftest import CONFIGS, ROOT, one_link_arm, run_robotd
 
 
 @pytest.fixture(scope="module")
@@ -112,23 +112,8 @@ def test_hardware_error_detected_and_cleared_by_reboot(op3):
 
 
 def test_protocol_1_bus_reads_servo_by_servo(tmp_path):
-    cfg = tmp_path / "ax.yaml"
-    cfg.write_text("""
-name: ax_arm
-model:
-  fixed_base: true
-  links:
-    - {name: base, mass: 0.1, inertia: [1e-4, 0, 0, 1e-4, 0, 1e-4]}
-    - name: l1
-      parent: base
-      joint: {name: j1, type: revolute, axis: [0, 0, 1], limit: [-2, 2]}
-      mass: 0.05
-      com: [0.05, 0, 0]
-      inertia: [1e-5, 0, 0, 1e-5, 0, 1e-5]
-joints:
-  j1: {id: 3, servo: AX-12A, range: [-1.5, 1.5], direction: -1}
-bus: {protocol: 1.0, baudrate: 1000000}
-""")
+    cfg = one_link_arm(tmp_path / "ax.yaml", "{id: 3, servo: AX-12A, range: [-1.5, 1.5], "
+                       "direction: -1}", extra="bus: {protocol: 1.0, baudrate: 1000000}")
     robot = load_robot(cfg)
     mock = MockBus.from_table({3: robot.joints[0].servo}, baudrate=1_000_000)
     bus = DynamixelBus(robot.joints, MockPort(mock), 1_000_000, protocol=1.0)

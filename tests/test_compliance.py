@@ -18,7 +18,7 @@ from robotd.simulate import simulate, summary
 from robotd.solver import SolverParams, Workspace
 from robotd.solver.consistency import signed_margin
 from robotd.solver.torques import ContactSplit, generalized_forces, load_shares
-from tests.conftest import CONFIGS, OP3_MJCF
+from tests.conftest import CONFIGS, OP3_MJCF, one_link_arm
 
 CHOREO = CONFIGS / "choreography"
 
@@ -34,22 +34,8 @@ def _motion(robot, name: str) -> Motion:
 
 
 def test_fixed_base_torques_are_rnea_gravity(tmp_path):
-    cfg = tmp_path / "arm.yaml"
-    cfg.write_text("""
-name: arm
-model:
-  fixed_base: true
-  links:
-    - {name: base, mass: 0.1, inertia: [1e-4, 0, 0, 1e-4, 0, 1e-4]}
-    - name: l1
-      parent: base
-      joint: {name: j1, type: revolute, axis: [0, 1, 0], limit: [-2, 2]}
-      mass: 0.2
-      com: [0.1, 0, 0]
-      inertia: [1e-4, 0, 0, 1e-4, 0, 1e-4]
-joints:
-  j1: {id: 1, servo: XM430-W350, range: [-1.5, 1.5]}
-""")
+    cfg = one_link_arm(tmp_path / "arm.yaml", "{id: 1, servo: XM430-W350, range: [-1.5, 1.5]}",
+                       axis=(0, 1, 0), mass=0.2, com_x=0.1)
     arm = load_robot(cfg)
     q = arm.q0.copy()
     q[0] = 0.4
