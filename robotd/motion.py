@@ -11,7 +11,7 @@ import pinocchio as pin
 from robotd.choreography import Choreography
 from robotd.compliance import Compliance
 from robotd.model.robot import Robot
-from robotd.solver import Solution, SolverParams, State, Workspace, integrate, solve
+from robotd.solver import Solution, SolverParams, State, Trajectory, Workspace, integrate, solve
 from robotd.solver.torques import ContactSplit, joint_torques
 from robotd.solver.tracks import (
     ComTrack,
@@ -110,6 +110,27 @@ class Motion:
             tau = self._torques(a0)
             self.compliance.settle(tau, self.v[self.ws.idx_v], a0[self.ws.idx_v])
         self.goal = self._goal(self.q)
+        self._paused: list[tuple[Track, Trajectory]] | None = None
+
+    @property
+    def paused(self) -> bool:
+        return self._paused is not None
+
+    def pause(self) -> None:
+        """Stop the choreography's clock: every track's target is held still where it is now
+        (its velocity and acceleration zero), so the solver brings the body to rest there,
+        balanced, instead of the servos stopping dead; contact events wait too."""
+        if self._paused is None:
+            self._paused = [(tr, tr.trajectory) for tr in self.tracks]
+            for tr in self.tracks:
+                tr.set_trajectory(Trajectory.constant(tr.trajectory.sample(self.t).value))
+
+    def resume(self) -> None:
+        """The tracks get their trajectories back and the clock goes on from where it stopped."""
+        if self._paused is not None:
+            for tr, trajectory in self._paused:
+                tr.set_trajectory(trajectory)
+            self._paused = None
 
     def _torques(self, a: np.ndarray) -> np.ndarray:
         contacts = list(self.contacts.values())
@@ -144,7 +165,8 @@ class Motion:
                 self.contacts.pop(ev.contact, None)
 
     def step(self) -> Tick:
-        self._apply_events()
+        if self._paused is None:
+            self._apply_events()
         dt = self.params.dt
         sol = solve(self.ws, State(self.t, self.q, self.v), self.tracks,
                     list(self.contacts.values()), self.params)
@@ -157,5 +179,6 @@ class Motion:
             tau = np.full(len(self.ws.idx_q), np.nan)
             clamped = np.zeros(len(self.ws.idx_q), dtype=bool)
         self.goal = self._goal(self.q)
-        self.t += dt
+        if self._paused is None:
+            self.t += dt
         return Tick(t, self.q, self.v, sol, clamped, tau, self.goal)

@@ -80,17 +80,34 @@ def test_solver_exception_faults_instead_of_killing_the_loop(running):
 
 
 def test_pause_hold_resume_and_live_target(running):
-    _, _, daemon = running
+    """Pause stops the choreography's clock while the solver keeps the body balanced and brings
+    it to rest (goals still streamed, velocities decaying to zero, contacts held); hold freezes
+    the goals themselves; resume continues the choreography from where it stopped."""
+    robot, mock, daemon = running
+    time.sleep(0.3)  # in the middle of the reach: the arm is moving
+    moving = np.abs(daemon.motion.v).max()
+    assert moving > 0.2
     assert daemon.submit("pause", {})["state"] == "paused"
     t = daemon.motion.t
-    time.sleep(0.2)
+    time.sleep(0.8)
     assert daemon.motion.t == t  # the choreography clock stops
+    assert np.abs(daemon.motion.v).max() < 0.1 * moving, "the solver brought the body to rest"
+    sol = daemon.solution
+    assert sol.valid and max(sol.track_errors[c.name] for c in robot.contacts) < 1e-3
+    refused = daemon.submit("target", {"track": "right_hand", "value": [0.02, 0, 0.0]})
+    assert refused["ok"] is False and "paused" in refused["error"]
     assert daemon.submit("resume", {})["state"] == "running"
+    time.sleep(0.2)
+    assert daemon.motion.t > t + 0.1
     reply = daemon.submit("target", {"track": "right_hand", "value": [0.02, 0, 0.0],
                                      "duration": 0.3})
     assert reply["ok"], reply
     time.sleep(1.2)
     assert daemon.status()["tracks"]["right_hand"] < 0.005
     assert daemon.submit("hold", {})["state"] == "holding"
+    held = _goal_ticks(mock)
+    time.sleep(0.3)
+    assert _goal_ticks(mock) == held  # hold: the goals themselves are frozen
     bad = daemon.submit("target", {"track": "right_hand", "value": [float("nan"), 0, 0]})
     assert bad["ok"] is False
+    assert daemon.submit("resume", {})["state"] == "running"

@@ -282,3 +282,26 @@ def _same_cycle(a, b):
     if a.shape != b.shape:
         return False
     return any(np.allclose(np.roll(a, k, axis=0), b, atol=1e-12) for k in range(len(a)))
+
+
+def test_pause_brings_the_body_to_rest_and_resume_continues(robots):
+    """A paused motion keeps solving with its clock stopped: the reach decelerates to rest at
+    the targets of the paused instant (bounded accelerations, feet still, every tick valid),
+    and after resuming it ends on target as an uninterrupted run does."""
+    r = robots["op3"]
+    motion = Motion(r, load_choreography(CHOREO / "op3_reach.yaml", r),
+                    SolverParams.from_robot(r))
+    for _ in range(60):
+        motion.step()
+    assert np.abs(motion.v).max() > 0.2
+    motion.pause()
+    t = motion.t
+    for _ in range(300):
+        tick = motion.step()
+        assert tick.solution.valid and np.abs(tick.solution.a).max() < 100
+    assert motion.t == t and np.abs(motion.v).max() < 1e-2
+    assert max(tick.solution.track_errors[c.name] for c in r.contacts) < 1e-3
+    motion.resume()
+    while motion.t < motion.choreography.duration:
+        tick = motion.step()
+    assert tick.solution.track_errors["right_hand"] < 0.005

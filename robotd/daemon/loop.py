@@ -166,8 +166,12 @@ class Daemon:
             log.info("running %s at %g Hz", self.choreography.name, 1 / self.period)
 
     def _resume_motion(self) -> None:
+        """Continue the choreography: from rest at the held pose after a hold or a fault (the
+        servos were stopped there), as it is after a pause (the solver brought it to rest)."""
         assert self.motion is not None
-        self.motion.v[:] = 0.0  # continue the choreography from rest at the held pose
+        if self.state != "paused":
+            self.motion.v[:] = 0.0
+        self.motion.resume()
         self.state = "running"
         log.info("resumed")
 
@@ -249,9 +253,9 @@ class Daemon:
         state = self.state
         if state == "ramping" or (state == "stopping" and self.ramp is not None):
             self._ramp_step(now)
-        elif state == "running":
-            self._run_step()
-        elif state in ("paused", "holding"):
+        elif state in ("running", "paused"):
+            self._run_step()  # paused: the solver keeps the body balanced, its clock stopped
+        elif state == "holding":
             self._write(self.goals)
         elif state == "faulted":
             self._faulted_step(now)
@@ -451,6 +455,8 @@ class Daemon:
     def _cmd_target(self, track: str, value: list, duration: float = 1.0) -> dict:
         if self.motion is None:
             raise UserError("no motion yet (still starting)")
+        if self.motion.paused:
+            raise UserError("the choreography is paused: resume it first")
         names = [t.name for t in self.motion.tracks]
         if track not in names:
             raise UserError(f"no track {track!r} (tracks: {', '.join(names)})")
@@ -477,13 +483,18 @@ class Daemon:
         self.choreography = choreo
         if self.motion is not None:
             q = self.motion.q.copy()
+            paused = self.motion.paused
             self.motion = Motion(self.robot, choreo, self.params, q=q,
                                  lead=self.motion.compliance.lead)
+            if paused:
+                self.motion.pause()
         return {"ok": True, "choreography": choreo.name, "duration": choreo.duration}
 
     def _cmd_pause(self) -> dict:
         if self.state != "running":
             raise UserError(f"cannot pause while {self.state}")
+        assert self.motion is not None
+        self.motion.pause()
         self.state = "paused"
         return {"ok": True, "state": self.state}
 
