@@ -1,6 +1,7 @@
 """Whole planned motions, measured independently: every shipped choreography through `generate`
 (consistent and `--no-consistency`), then the ZMP, its margin and the soles recomputed from
-(q, v, θ̈) alone with a fresh Pinocchio data and `pin.rnea`.
+(q, v, θ̈) alone with a fresh Pinocchio data and `pin.rnea` (the contacts active at each tick
+read from the recording's contact errors, which a released contact does not have).
 
 Prints one JSON line: {choreography: {"consistent": {...}, "no_consistency": {...}}} with
 feet drift (largest sole-corner displacement, mm), min ZMP margin (mm), |ZMP − rnea ZMP| max (mm),
@@ -27,20 +28,33 @@ ROOT = Path(__file__).resolve().parents[1] / "configs"
 
 
 def independent(robot, rec) -> dict:
+    """ZMP, its margin in the hull of the contacts active at each tick (a contact is active
+    while its track error is recorded: the schedule releases and makes contacts) and the
+    largest sole-corner displacement of an active contact since it became active."""
     model = robot.model
     data = model.createData()
-    zmp_err, margins, corners0, drift = [], [], None, 0.0
-    active = [c for c in robot.contacts if c.active]
-    for q, v, a, zmp in zip(rec["q"], rec["v"], rec["a"], rec["zmp"], strict=True):
+    zmp_err, margins, drift = [], [], 0.0
+    names = list(rec["track_names"])
+    cols = {c.name: names.index(c.name) for c in robot.contacts}
+    since: dict[str, np.ndarray] = {}
+    for q, v, a, zmp, err in zip(rec["q"], rec["v"], rec["a"], rec["zmp"], rec["track_error"],
+                                 strict=True):
         tau = pin.rnea(model, data, q, v, a)
         pin.framesForwardKinematics(model, data, q)
         f = data.oMi[1].act(pin.Force(tau[:6])).vector
         mine = np.array([-f[4] / f[2], f[3] / f[2]])
         zmp_err.append(float(np.abs(mine - zmp).max()))
-        corners = np.vstack([sole_corners(data, c) for c in active])
-        corners0 = corners if corners0 is None else corners0
-        drift = max(drift, float(np.linalg.norm(corners - corners0, axis=1).max()))
-        margins.append(signed_margin(convex_hull(corners[:, :2]), mine))
+        active = [c for c in robot.contacts if np.isfinite(err[cols[c.name]])]
+        for c in robot.contacts:
+            if c not in active:
+                since.pop(c.name, None)
+        corners = []
+        for c in active:
+            now = sole_corners(data, c)
+            start = since.setdefault(c.name, now)
+            drift = max(drift, float(np.linalg.norm(now - start, axis=1).max()))
+            corners.append(now)
+        margins.append(signed_margin(convex_hull(np.vstack(corners)[:, :2]), mine))
     return {"drift_mm": 1e3 * drift, "min_zmp_margin_mm": 1e3 * min(margins),
             "zmp_vs_rnea_mm": 1e3 * max(zmp_err)}
 

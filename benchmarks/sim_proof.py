@@ -18,7 +18,7 @@ CONFIGS = ROOT / "configs"
 MENAGERIE = ROOT.parent / "shared" / "robots" / "robotis_op3" / "mjcf" / "scene.xml"
 
 OP3 = ["op3_reach_right", "op3_reach_left", "op3_arm_swing", "op3_squat", "op3_sway",
-       "op3_fast_sway", "op3_fast_rock", "op3_unreachable"]
+       "op3_fast_sway", "op3_fast_rock", "op3_stand_on_right", "op3_unreachable"]
 HUMAN = ["human34_reach", "human34_reach_left", "human34_fast_reach", "human34_arm_swing",
          "human34_squat", "human34_sway", "human34_unreachable"]
 MODELS = {"OP3 (built from configs/op3.yaml)": ("op3.yaml", None, OP3),

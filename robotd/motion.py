@@ -12,6 +12,7 @@ from robotd.choreography import Choreography
 from robotd.compliance import Compliance
 from robotd.model.robot import Robot
 from robotd.solver import Solution, SolverParams, State, Trajectory, Workspace, integrate, solve
+from robotd.solver.kinematics import Kinematics
 from robotd.solver.torques import ContactSplit, joint_torques
 from robotd.solver.tracks import (
     ComTrack,
@@ -42,6 +43,29 @@ def _base_frame(robot: Robot) -> int:
                 if f.parentJoint == 1 and f.type == pin.FrameType.BODY)
 
 
+def _independent(robot: Robot, tracks: list[Track], extra: Track) -> bool:
+    """Whether `extra`'s rows add freedom to the track level of `tracks` at the start pose: in
+    the null space of the contacts and the strict tracks, the rank of the track-level rows
+    grows by `extra`'s row count. (A level head on a robot without a neck roll already fixes
+    the trunk's roll; a lifted foot's pose does not.)"""
+    kin = Kinematics(robot.model).update(robot.q0, np.zeros(robot.model.nv))
+    strict = [kin.frame(c.frame_id)[0] for c in robot.contacts if c.active]
+    strict += [t.compute_jacobian(kin) for t in tracks if t.priority == "high"]
+    low = [t.compute_jacobian(kin) for t in tracks if t.priority == "low"]
+    if not low:
+        return True
+    nv = robot.model.nv
+    null = np.eye(nv)
+    if strict:
+        js = np.vstack(strict)
+        null -= np.linalg.pinv(js) @ js
+    a = np.vstack(low) @ null
+    b = np.vstack([a, extra.compute_jacobian(kin) @ null])
+    tol = 1e-6 * max(1.0, float(np.abs(b).max()))
+    grown = np.linalg.matrix_rank(b, tol) - np.linalg.matrix_rank(a, tol)
+    return grown == extra.compute_jacobian(kin).shape[0]
+
+
 def default_tracks(robot: Robot, tracks: list[Track]) -> list[Track]:
     """The balance tracks METHOD.md calls for, unless the choreography has its own: the horizontal
     CoM held where it starts (free-floating robots), the base link's pitch and yaw held where
@@ -62,9 +86,13 @@ def default_tracks(robot: Robot, tracks: list[Track]) -> list[Track]:
         # Pitch and yaw only: a base's roll is often fixed by other tracks already (a head kept
         # level on a robot without a neck roll), and two tracks on one freedom would leave the
         # track level rank deficient.
-        held = any(isinstance(t, FrameOrientationTrack | FramePoseTrack) for t in tracks)
+        pitch_yaw = FrameOrientationTrack("base_level", base, weight=c.balance.base_weight,
+                                          gains=posture_gains, axes=(1, 2))
+        roll = FrameOrientationTrack("base_level", base, axes=(0,))
+        free_roll = _independent(robot, tracks + out + [pitch_yaw], roll)
         out.append(FrameOrientationTrack("base_level", base, weight=c.balance.base_weight,
-                                         gains=posture_gains, axes=(1, 2) if held else (0, 1, 2)))
+                                         gains=posture_gains,
+                                         axes=(0, 1, 2) if free_roll else (1, 2)))
     if not any(isinstance(t, PostureTrack) and t.priority == "posture" for t in tracks):
         ws_idx = [(j.idx_q, j.idx_v) for j in robot.joints]
         out.append(PostureTrack("posture", [i for i, _ in ws_idx], [i for _, i in ws_idx],

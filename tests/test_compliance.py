@@ -155,3 +155,21 @@ def test_fast_motions_stand_with_consistency_and_tip_without(op3, choreo):
     assert good["sim_zmp_inside"] > 0.98
     assert bad["fell"] or bad["upright_min"] < 0.9 or bad["slip_max_mm"] > 20
     assert bad["sim_zmp_inside"] < 0.7
+
+
+def test_standing_on_one_foot_in_physics(op3):
+    """The contact schedule in MuJoCo: the OP3 shifts onto its right foot, really lifts the left
+    one about 3 cm off the floor (measured on the simulated robot), puts it back and stays
+    upright, the right foot still."""
+    rec = simulate(op3, load_choreography(CHOREO / "op3_stand_on_right.yaml", op3))
+    s = summary(rec)
+    assert not s["fell"] and s["upright_min"] > 0.99 and s["sim_zmp_inside"] > 0.99
+    names = list(rec["contact_names"])
+    assert rec["foot_slip"][:, names.index("r_foot")].max() < 1e-3
+    left = next(c for c in op3.contacts if c.name == "l_foot").frame_id
+    data = op3.model.createData()
+    heights = []
+    for q in rec["sim_q"]:
+        pin.framesForwardKinematics(op3.model, data, q)
+        heights.append(data.oMf[left].translation[2])
+    assert 0.025 < max(heights) < 0.035 and abs(heights[-1]) < 2e-3

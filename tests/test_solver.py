@@ -305,3 +305,37 @@ def test_pause_brings_the_body_to_rest_and_resume_continues(robots):
     while motion.t < motion.choreography.duration:
         tick = motion.step()
     assert tick.solution.track_errors["right_hand"] < 0.005
+
+
+def test_contact_schedule_stands_on_one_foot(robots):
+    """op3_stand_on_right: the weight moves over the right foot, the left contact is released
+    (the support polygon becomes the right sole alone: the ZMP stays inside it), the foot goes
+    3 cm up and comes back to the floor within a millimetre, and the contact is made again
+    there; the right foot never moves."""
+    r, c, rec = run(robots, "op3", "op3_stand_on_right")
+    assert rec["valid"].all()
+    out = independent(r, rec)
+    lf, rf = (next(x for x in r.contacts if x.name == n) for n in ("l_foot", "r_foot"))
+    data = r.model.createData()
+    heights, right = [], []
+    for q in rec["q"]:
+        pin.framesForwardKinematics(r.model, data, q)
+        heights.append(float(data.oMf[lf.frame_id].translation[2]))
+        right.append(data.oMf[rf.frame_id].translation.copy())
+    heights = np.array(heights)
+    single = (rec["t"] > 2.1) & (rec["t"] < 4.7)
+    sole_area = np.array([_area(p) for p in rec["polygon"]])
+    assert sole_area[single].max() < 0.6 * sole_area[0], "one sole only while the foot is up"
+    assert heights.max() == pytest.approx(0.03, abs=1e-3)
+    assert abs(heights[-1]) < 1e-3 and heights.min() > -1e-3, "back on the floor, never below"
+    assert np.abs(np.array(right) - right[0]).max() < 1e-3
+    # The ZMP (recomputed with pin.rnea) inside the right sole alone while the left is up.
+    for q, zmp in zip(rec["q"][single], out["zmp"][single], strict=True):
+        pin.framesForwardKinematics(r.model, data, q)
+        assert signed_margin(convex_hull(sole_corners(data, rf)[:, :2]), zmp) > 0.005
+
+
+def _area(poly: np.ndarray) -> float:
+    p = poly[np.isfinite(poly[:, 0])]
+    x, y = p[:, 0], p[:, 1]
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)))
