@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from robotd.choreography import Choreography
+from robotd.model.actuators import actuator_figures
 from robotd.model.robot import Robot
 from robotd.motion import Motion
 from robotd.solver import SolverParams
@@ -71,6 +72,8 @@ class Recorder:
             polygon=poly, joint_names=np.array([j.name for j in m.robot.joints]),
             track_names=np.array(m.names), check_names=np.array(CHECKS),
             joint_lower=m.ws.lower.copy(), joint_upper=m.ws.upper.copy(),
+            torque_limit=np.array([actuator_figures(m.robot, j).torque if j.servo else np.nan
+                                   for j in m.robot.joints]),
             rate_hz=np.array(1.0 / m.params.dt), robot=np.array(m.robot.name),
             choreography=np.array(m.choreography.name),
             consistency=np.array(m.params.consistency))

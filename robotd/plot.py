@@ -116,7 +116,27 @@ def plot_recording(path: str | Path, out_dir: str | Path) -> list[Path]:
     ax.legend(fontsize=8)
     written.append(_save(fig, out / "force.png"))
 
-    # 5. What the physics did (`robotd simulate` recordings).
+    # 5. Planned joint torques against what each servo can give.
+    if "torque" in d and "torque_limit" in d:
+        tau, limit = d["torque"], d["torque_limit"]
+        fig, axes = plt.subplots(rows, cols, figsize=(14, 1.9 * rows), sharex=True,
+                                 squeeze=False)
+        for i, ax in enumerate(axes.flat):
+            if i >= n:
+                ax.axis("off")
+                continue
+            if np.isfinite(limit[i]):
+                ax.axhspan(-limit[i], limit[i], color="tab:green", alpha=0.1)
+            ax.plot(t, tau[:, i], lw=1)
+            peak = float(np.nanmax(np.abs(tau[:, i]))) if len(tau) else 0.0
+            share = f" · {100 * peak / limit[i]:.0f} %" if np.isfinite(limit[i]) else ""
+            ax.set_title(f"{names[i]}{share}", fontsize=8)
+            ax.tick_params(labelsize=7)
+        fig.suptitle(f"{title}: planned joint torques [N·m] within the servos' stall torque "
+                     "(green; title: peak share)")
+        written.append(_save(fig, out / "torques.png"))
+
+    # 6. What the physics did (`robotd simulate` recordings).
     if "upright" in d:
         fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
         fell = bool(d["fell"]) if "fell" in d else False

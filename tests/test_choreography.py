@@ -127,7 +127,7 @@ def test_generate_and_plot_end_to_end(tmp_path):
     plots = tmp_path / "plots"
     res = run_robotd("plot", out, "-o", plots)
     assert res.returncode == 0, res.stderr
-    for name in ("zmp.png", "joints.png", "track_errors.png", "force.png"):
+    for name in ("zmp.png", "joints.png", "track_errors.png", "force.png", "torques.png"):
         png = plots / name
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 

@@ -93,6 +93,7 @@ class Daemon:
         self.recorder: Recorder | None = None
         self.record_path: str | None = None
         self.solution = None
+        self.torques = np.full(len(self.joints), np.nan)  # planned, last motion tick
         self._rec_q = robot.q0.copy()
         self._rec_v = np.zeros(robot.model.nv)
         self.corrected = 0
@@ -293,6 +294,7 @@ class Daemon:
         self.corrected += sol.corrected
         self.invalid += not sol.valid
         goals = tick.goal[self._servo_k]
+        self.torques = tick.torque[self._servo_k]
         if not (np.all(np.isfinite(sol.a)) and np.all(np.isfinite(goals))):
             self._fault("the solver returned a non-finite result; the last valid goals are held")
             return
@@ -579,7 +581,8 @@ class Daemon:
         self._last_status = now
         snapshot = {"state": self.state, "reason": self.reason, "now": now,
                     "stats": self.stats, "solution": self.solution, "present": self.present,
-                    "goals": self.goals.copy(), "last_seen": dict(self.last_seen),
+                    "goals": self.goals.copy(), "torques": self.torques.copy(),
+                    "last_seen": dict(self.last_seen),
                     "t": None if self.motion is None else self.motion.t,
                     "corrected": self.corrected, "invalid": self.invalid,
                     "torque": self.torque_on, "recording": self.record_path,
@@ -607,6 +610,8 @@ class Daemon:
                 "id": j.id, "joint": j.name,
                 "present": None if st is None or st.position is None else round(st.position, 5),
                 "goal": round(float(snap["goals"][k]), 5),
+                "planned_torque": (round(float(snap["torques"][k]), 4)
+                                   if np.isfinite(snap["torques"][k]) else None),
                 "temperature": None if st is None else st.temperature,
                 "error": 0 if st is None else st.error,
                 "missing_ms": round(1e3 * (now - seen), 1) if seen else None})
