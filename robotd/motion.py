@@ -60,19 +60,20 @@ def _independent(robot: Robot, tracks: list[Track], extra: Track) -> bool:
         js = np.vstack(strict)
         null -= np.linalg.pinv(js) @ js
     a = np.vstack(low) @ null
-    b = np.vstack([a, extra.compute_jacobian(kin) @ null])
+    more = extra.compute_jacobian(kin) @ null
+    b = np.vstack([a, more])
     tol = 1e-6 * max(1.0, float(np.abs(b).max()))
-    grown = np.linalg.matrix_rank(b, tol) - np.linalg.matrix_rank(a, tol)
-    return grown == extra.compute_jacobian(kin).shape[0]
+    return np.linalg.matrix_rank(b, tol) - np.linalg.matrix_rank(a, tol) == len(more)
 
 
 def default_tracks(robot: Robot, tracks: list[Track]) -> list[Track]:
     """The balance tracks METHOD.md calls for, unless the choreography has its own: the horizontal
-    CoM held where it starts (free-floating robots), the base link's pitch and yaw held where
-    they start (free-floating robots, weight `balance.base_weight`: otherwise the one part of the
-    pose nothing holds, so a long reach folds the figure by turning its pelvis over, and a
-    spinning base races the hip joints to their speed limits), and a posture level toward the
-    start pose."""
+    CoM held where it starts (free-floating robots), the base link's orientation held where it
+    starts (free-floating robots, weight `balance.base_weight`: otherwise the one part of the
+    pose nothing holds, so a long reach folds the figure by turning its pelvis over, a sway
+    rolls the trunk, and a spinning base races the hip joints to their speed limits; its roll
+    only where that adds a freedom, `_independent`), and a posture level toward the start
+    pose."""
     out = []
     c = robot.config.control
     kinds = {type(t) for t in tracks}
@@ -83,9 +84,8 @@ def default_tracks(robot: Robot, tracks: list[Track]) -> list[Track]:
     base = None if robot.fixed_base or not c.balance.base_weight else _base_frame(robot)
     if base is not None and not any(isinstance(t, FrameOrientationTrack | FramePoseTrack)
                                     and t.frame_id == base for t in tracks):
-        # Pitch and yaw only: a base's roll is often fixed by other tracks already (a head kept
-        # level on a robot without a neck roll), and two tracks on one freedom would leave the
-        # track level rank deficient.
+        # The roll only when nothing else fixes it: a head kept level on a robot without a neck
+        # roll does, and two tracks on one freedom would leave the track level rank deficient.
         pitch_yaw = FrameOrientationTrack("base_level", base, weight=c.balance.base_weight,
                                           gains=posture_gains, axes=(1, 2))
         roll = FrameOrientationTrack("base_level", base, axes=(0,))
