@@ -182,10 +182,21 @@ def test_sync_and_fast_sync_read_20_servos(chain):
     for i in range(1, 21):
         group.addParam(i)
     expected = [bus.servos[i].get("present_position") for i in range(1, 21)]
-    assert group.txRxPacket() == OK
+    assert _once_more_on_timeout(port, group.txRxPacket) == OK
     assert [group.getData(i, PRESENT, 4) for i in range(1, 21)] == expected
-    assert group.fastSyncRead() == OK
+    assert _once_more_on_timeout(port, group.fastSyncRead) == OK
     assert [group.getData(i, PRESENT, 4) for i in range(1, 21)] == expected
+
+
+def _once_more_on_timeout(port, transaction) -> int:
+    """Over the pty the answer comes from a server thread of this process, and the SDK's
+    timeout for a 20-servo read is fixed (37 ms): under the whole suite's load that thread was
+    once not scheduled in time (one failure in five runs of the suite, 2026-12-13). One retry
+    tells a late answer from a wrong or missing one, which fails both times."""
+    result = transaction()
+    if result == sdk.COMM_RX_TIMEOUT and not isinstance(port, MockPort):
+        result = transaction()
+    return result
 
 
 def test_reboot_clears_an_overload(chain):
