@@ -42,12 +42,14 @@ def _human_status(st: dict) -> str:
     if st.get("tracks"):
         lines.append("tracks     " + "  ".join(f"{k} {1e3 * v:.1f}" for k, v in
                                                st["tracks"].items()) + "  (mm / mrad)")
-    lines.append("  id  joint              present     goal  torque   temp  err")
+    lines.append("  id  joint              present  planned     goal  torque   temp  err")
     for s in st.get("servos", []):
         pres = "   -   " if s["present"] is None else f"{s['present']:+.4f}"
+        plan = "   -   " if s.get("planned") is None else f"{s['planned']:+.4f}"
         tau = s.get("planned_torque")
         tau = "   -  " if tau is None else f"{tau:+.3f}"
-        lines.append(f"  {s['id']:>2}  {s['joint']:<16} {pres:>8} {s['goal']:+.4f} {tau:>7} "
+        lines.append(f"  {s['id']:>2}  {s['joint']:<16} {pres:>8} {plan:>8} {s['goal']:+.4f} "
+                     f"{tau:>7} "
                      f"{s['temperature'] if s['temperature'] is not None else '-':>5}  "
                      f"{s['error']}")
     return "\n".join(lines)

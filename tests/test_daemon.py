@@ -150,6 +150,7 @@ def test_start_ramp_run_target_record_and_stop(rig_factory, tmp_path):
         assert key in status
     knee = next(s for s in status["servos"] if s["joint"] == "l_knee")
     assert 0.05 < abs(knee["planned_torque"]) < 4.1  # the knee carries the body, below stall
+    assert abs(knee["goal"] - knee["planned"]) > 0.01  # the lead that holds it up
     assert status["tracks"]["right_hand"] < 0.005  # the live target was reached
     rig.pump()
     assert any("WATCHDOG=1" in m for m in rig.messages)

@@ -94,6 +94,7 @@ class Daemon:
         self.record_path: str | None = None
         self.solution = None
         self.torques = np.full(len(self.joints), np.nan)  # planned, last motion tick
+        self.planned = np.full(len(self.joints), np.nan)  # planned angles, last motion tick
         self._rec_q = robot.q0.copy()
         self._rec_v = np.zeros(robot.model.nv)
         self.corrected = 0
@@ -295,6 +296,7 @@ class Daemon:
         self.invalid += not sol.valid
         goals = tick.goal[self._servo_k]
         self.torques = tick.torque[self._servo_k]
+        self.planned = tick.q[self.idx_q]
         if not (np.all(np.isfinite(sol.a)) and np.all(np.isfinite(goals))):
             self._fault("the solver returned a non-finite result; the last valid goals are held")
             return
@@ -582,6 +584,7 @@ class Daemon:
         snapshot = {"state": self.state, "reason": self.reason, "now": now,
                     "stats": self.stats, "solution": self.solution, "present": self.present,
                     "goals": self.goals.copy(), "torques": self.torques.copy(),
+                    "planned": self.planned.copy(),
                     "last_seen": dict(self.last_seen),
                     "t": None if self.motion is None else self.motion.t,
                     "corrected": self.corrected, "invalid": self.invalid,
@@ -610,6 +613,8 @@ class Daemon:
                 "id": j.id, "joint": j.name,
                 "present": None if st is None or st.position is None else round(st.position, 5),
                 "goal": round(float(snap["goals"][k]), 5),
+                "planned": (round(float(snap["planned"][k]), 5)
+                            if np.isfinite(snap["planned"][k]) else None),
                 "planned_torque": (round(float(snap["torques"][k]), 4)
                                    if np.isfinite(snap["torques"][k]) else None),
                 "temperature": None if st is None else st.temperature,
