@@ -72,7 +72,10 @@ def run(rate: float, seconds: float, read_every: int = 1) -> dict:
             "jitter_max_ms": after["jitter_max_ms"],
             "overruns": after["overruns"] - before["overruns"],
             "solver_p50_ms": after["solver_p50_ms"], "solver_p99_ms": after["solver_p99_ms"],
-            "tick_work_p99_ms": after["tick_work_p99_ms"], "cpu_percent": round(100 * cpu, 1),
+            "tick_work_p99_ms": after["tick_work_p99_ms"],
+            **{k: after[k] for k in ("write_p50_ms", "write_p99_ms", "collect_p50_ms",
+                                     "collect_p99_ms", "request_p50_ms", "request_p99_ms")},
+            "cpu_percent": round(100 * cpu, 1),
             "read_every": read_every, "seconds": seconds}
 
 

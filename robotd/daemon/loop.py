@@ -238,14 +238,18 @@ class Daemon:
             self._bus_error(exc)
         if self.read_pending and self.bus_open:
             self.read_pending = False
+            t0 = time.perf_counter()
             try:
                 self._take_present(self.bus.collect_present())
             except BusError as exc:
                 self._bus_error(exc)
+            self.stats.collect.add(time.perf_counter() - t0)
         try:
             if self.bus_open and self.state not in ("faulted", "stopped") and (
                     self._tick_index % self.cfg.read_every == 0):
+                t0 = time.perf_counter()
                 self.bus.request_present()
+                self.stats.request.add(time.perf_counter() - t0)
                 self.read_pending = True
         except BusError as exc:
             self._bus_error(exc)
@@ -318,7 +322,9 @@ class Daemon:
             self._fault("non-finite goal refused; the last valid goals are held")
             return
         goals = np.clip(goals, self.lower, self.upper)
+        t0 = time.perf_counter()
         self.bus.write_goals(goals)
+        self.stats.write.add(time.perf_counter() - t0)
         self.goals = goals
         self.goals_valid = True
 

@@ -1,4 +1,5 @@
-"""Rolling loop statistics: tick jitter, solver time, achieved rate (ring buffers)."""
+"""Rolling loop statistics: tick jitter, solver time, the bus's share of a tick, achieved rate
+(ring buffers)."""
 
 from __future__ import annotations
 
@@ -28,6 +29,9 @@ class LoopStats:
         self.jitter = Ring()  # s, tick start − deadline
         self.solver = Ring()  # s per solve
         self.work = Ring()  # s of work per tick (collect … request)
+        self.write = Ring()  # s in the Sync Write of the goals
+        self.collect = Ring()  # s collecting the answer to last tick's read (waiting included)
+        self.request = Ring()  # s sending the next read request
         self.starts = Ring(512)  # monotonic tick starts, for the achieved rate
         self.overruns = 0  # ticks that began a whole period late (skipped, never bursted)
         self.ticks = 0
@@ -51,4 +55,7 @@ class LoopStats:
                 "jitter_max_ms": ms(float(jit.max())) if len(jit) else None,
                 "overruns": self.overruns, "ticks": self.ticks,
                 "solver_p50_ms": ms(s50), "solver_p99_ms": ms(s99),
-                "tick_work_p50_ms": ms(w50), "tick_work_p99_ms": ms(w99)}
+                "tick_work_p50_ms": ms(w50), "tick_work_p99_ms": ms(w99),
+                **{f"{name}_{q}_ms": ms(x) for name in ("write", "collect", "request")
+                   for q, x in zip(("p50", "p99"), getattr(self, name).percentiles(50, 99),
+                                   strict=True)}}
