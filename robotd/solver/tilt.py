@@ -8,7 +8,8 @@ acceleration, so φ̈ is one row on the base's three angular columns. As a joint
 range bound in `joint_box`, the tilt rate next tick must still let it stop at the limit braking
 at `brake_acceleration`: φ̈ ≤ hi. When the levels ask for more, the row φ̈ = hi joins the strict
 levels with the joint-range rows. A base already past the limit is held there, not pulled back.
-A hand pulled at an unreachable target otherwise folds the figure over toward it.
+Without it the fast rock's correction pitched the OP3's trunk 43° to steer the capture point
+back, and a hand pulled at an unreachable target leaned human34 over toward it.
 """
 
 from __future__ import annotations
