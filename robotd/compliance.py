@@ -5,8 +5,9 @@ about kp e of torque (up to stall), less its back-EMF damping c q̇, and part of
 its own rotor (reflected inertia I_a, the armature; see `robotd/model/actuators.py` for the
 figures). Asked to follow a planned angle θ while the motion needs torque τ from it, it follows
 where kp (goal − θ) = τ + I_a θ̈ + c θ̇, so a goal equal to θ leaves it short by that over kp: an
-OP3's knees sag by 0.1 rad under its own weight, which pitches its trunk by several degrees and
-moves the ZMP the plan relied on, and in a fast sway its ankles lag by as much again.
+OP3's knees sag by 35–40 mrad under its own weight (measured in MuJoCo), which pitches its trunk
+by several degrees and moves the ZMP the plan relied on, and in a fast sway its ankles lag by
+50 mrad more.
 
 `Compliance` writes the goal that far ahead of the plan, from the planned torques (feed-forward:
 the torques come from the plan, not from measured positions, so nothing is fed back and nothing

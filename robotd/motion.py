@@ -135,7 +135,7 @@ class Motion:
             self.compliance.lead = lead.copy()
         else:
             a0 = np.zeros(robot.model.nv)
-            tau = self._torques(a0)
+            tau = self._torques(list(self.contacts.values()), a0)
             self.compliance.settle(tau, self.v[self.ws.idx_v], a0[self.ws.idx_v])
         self.goal = self._goal(self.q)
         self._paused: list[tuple[Track, Trajectory]] | None = None
@@ -160,8 +160,7 @@ class Motion:
                 tr.set_trajectory(trajectory)
             self._paused = None
 
-    def _torques(self, a: np.ndarray) -> np.ndarray:
-        contacts = list(self.contacts.values())
+    def _torques(self, contacts: list[ContactTrack], a: np.ndarray) -> np.ndarray:
         key = tuple(map(id, contacts))
         if self._split[0] != key:
             self._split = (key, ContactSplit(contacts))
@@ -196,11 +195,11 @@ class Motion:
         if self._paused is None:
             self._apply_events()
         dt = self.params.dt
-        sol = solve(self.ws, State(self.t, self.q, self.v), self.tracks,
-                    list(self.contacts.values()), self.params)
+        contacts = list(self.contacts.values())
+        sol = solve(self.ws, State(self.t, self.q, self.v), self.tracks, contacts, self.params)
         t = self.t
         if np.all(np.isfinite(sol.a)):
-            tau = self._torques(sol.a)
+            tau = self._torques(contacts, sol.a)
             self.q, self.v, clamped = integrate(self.ws, self.q, self.v, sol.a, dt)
             self.compliance.update(tau, self.v[self.ws.idx_v], sol.a[self.ws.idx_v])
         else:

@@ -128,7 +128,7 @@ def test_standing_with_the_lead_holds_the_planned_pose_in_physics(op3, mjcf):
     the planned ones (exactly on the built model, whose servos are the figures the lead uses;
     within 0.03 N·m on Menagerie's, which has its own)."""
     m = _motion(op3, "op3_reach")
-    planned = m._torques(np.zeros(op3.model.nv))
+    planned = m._torques(list(m.contacts.values()), np.zeros(op3.model.nv))
     pose = op3.q0[m.ws.idx_q]
     results = {}
     for label, goal in (("lead", m.goal), ("plain", pose)):

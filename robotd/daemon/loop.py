@@ -77,7 +77,6 @@ class Daemon:
         self.upper = np.array([j.upper for j in self.joints])
         self.choreography = choreography
         self.motion: Motion | None = None
-        self._motion_started = False
         self.state = "starting"
         self.reason = ""
         self.goals = np.clip(robot.q0[self.idx_q], self.lower, self.upper)
@@ -160,7 +159,6 @@ class Daemon:
                          self.clock.now() + self.cfg.start.ramp_timeout, what)
 
     def _start_motion(self) -> None:
-        self._motion_started = True
         self.state = "running"
         if not self._ready_sent:
             self.notifier.ready(self._status_line())
@@ -396,7 +394,8 @@ class Daemon:
     def _recover(self, why: str) -> None:
         """Back through the start-up sequence and ramp to the pose the motion holds."""
         target = self.goals.copy()
-        then = self._resume_motion if self._motion_started else self._start_motion
+        # READY=1 went out when the motion first started: from then on it is resumed.
+        then = self._resume_motion if self._ready_sent else self._start_motion
         self._bring_up(target, then, why)
         self.reason = ""
         for k in self.last_seen:

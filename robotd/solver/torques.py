@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dposv
 
+from robotd.solver.kinematics import Kinematics
 from robotd.solver.solve import Workspace
 from robotd.solver.tracks.contact import ContactTrack
 
@@ -51,7 +52,7 @@ class ContactSplit:
         self.winv = np.concatenate(winv) if winv else np.zeros(0)
         self._jac: np.ndarray | None = None
 
-    def jacobian(self, kin) -> np.ndarray:
+    def jacobian(self, kin: Kinematics) -> np.ndarray:
         """The contacts' Jacobians stacked (6k × nv), into one buffer."""
         if self._jac is None:
             self._jac = np.empty((6 * len(self.contacts), kin.model.nv))
@@ -91,7 +92,7 @@ def generalized_forces(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarra
     return tau, lam.reshape(-1, 6)
 
 
-def load_shares(kin, split: ContactSplit, base_wrench: np.ndarray) -> np.ndarray:
+def load_shares(kin: Kinematics, split: ContactSplit, base_wrench: np.ndarray) -> np.ndarray:
     """Each contact's share of the load (sums to 1) from the distances d_i of the ZMP of the
     total contact wrench to the soles: ∝ Π_{j≠i} (d_j + ε), so a sole the ZMP is on takes
     (nearly) all of it and the shares move continuously as the ZMP crosses between soles. The
