@@ -39,3 +39,19 @@ def test_quintic_never_overshoots():
 def test_times_must_increase():
     with pytest.raises(ValueError):
         Trajectory(np.array([0.0, 0.0]), np.array([[0.0], [1.0]]))
+
+
+def test_spline_samples_equal_scipys_bspline_and_its_derivatives():
+    """The per-interval Taylor form is the same quintic as scipy's B-spline (value, velocity,
+    acceleration), knots included."""
+    from scipy.interpolate import make_interp_spline
+
+    times = np.array([0.0, 0.8, 1.5, 3.0, 3.4])
+    values = np.random.default_rng(3).uniform(-0.1, 0.1, (5, 3))
+    rest = [(1, np.zeros(3)), (2, np.zeros(3))]
+    ref = make_interp_spline(times, values, k=5, bc_type=(rest, rest), axis=0)
+    traj = Trajectory(times, values, "spline")
+    for t in np.concatenate([np.linspace(1e-6, 3.4 - 1e-6, 701), times[1:-1]]):
+        s = traj.sample(float(t))
+        for got, nu in ((s.value, 0), (s.velocity, 1), (s.acceleration, 2)):
+            assert np.allclose(got, ref(t, nu=nu), rtol=0, atol=1e-11), (t, nu)

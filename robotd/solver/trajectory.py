@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import bisect
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -41,9 +42,15 @@ class Trajectory:
         self._t_first, self._t_last = float(t[0]), float(t[-1])
         self._t_list = t.tolist()
         self._dx = np.diff(x, axis=0)
-        rest = [(1, np.zeros(self.dim)), (2, np.zeros(self.dim))]
-        self._spline = (make_interp_spline(t, x, k=5, bc_type=(rest, rest), axis=0)
-                        if interpolation == "spline" and len(t) >= 2 else None)
+        self._spline = None  # per interval: Taylor coefficients at its start, 6 × dim
+        if interpolation == "spline" and len(t) >= 2:
+            rest = [(1, np.zeros(self.dim)), (2, np.zeros(self.dim))]
+            spline = make_interp_spline(t, x, k=5, bc_type=(rest, rest), axis=0)
+            # The quintic on [t_i, t_i+1) is its Taylor polynomial at t_i (the B-spline's
+            # derivatives are right-continuous there): one small product per sample instead of
+            # three B-spline evaluations (~45 µs a tick).
+            self._spline = [np.array([spline(t_i, nu=j) / math.factorial(j) for j in range(6)])
+                            for t_i in t[:-1]]
 
     @classmethod
     def constant(cls, value: np.ndarray) -> Trajectory:
@@ -65,10 +72,16 @@ class Trajectory:
         if t >= self._t_last:
             return self._last
         values = self.values
-        if self._spline is not None:
-            s = self._spline
-            return Sample(s(t), s(t, nu=1), s(t, nu=2))
         i = bisect.bisect_right(self._t_list, t) - 1
+        if self._spline is not None:
+            h = t - self._t_list[i]
+            h2 = h * h
+            h3 = h2 * h
+            powers = np.array([[1.0, h, h2, h3, h3 * h, h3 * h2],
+                               [0.0, 1.0, 2 * h, 3 * h2, 4 * h3, 5 * h3 * h],
+                               [0.0, 0.0, 2.0, 6 * h, 12 * h2, 20 * h3]])
+            x, xd, xdd = powers @ self._spline[i]
+            return Sample(x, xd, xdd)
         t0 = self._t_list[i]
         h = self._t_list[i + 1] - t0
         s = (t - t0) / h
