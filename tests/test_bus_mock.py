@@ -258,3 +258,35 @@ def test_protocol_1_servos():
     assert group.txPacket() == OK
     assert [bus.servos[i].get("goal_position") for i in (1, 2)] == [0x220, 0x240]
     assert ph.write2ByteTxRx(port, 1, 30, 1500)[1] & 0x02  # out of 0–1023: angle limit error
+
+
+def test_pty_answers_take_the_half_duplex_wire_time():
+    """Over the pty, the bytes on the line take their time at the bus baud rate, one after the
+    other: a Sync Write of 20 goals and then a Fast Sync Read cost the robot the wire time of
+    the write, the read request and the answer together (57.6 kbit/s makes it ~55 ms, far above
+    the machine's scheduling noise), not the answer's alone."""
+    baud = 57_600
+    bus = MockBus.from_table({i: XM for i in range(1, 21)}, baudrate=baud)
+    server = PtyServer(bus)
+    port = sdk.PortHandler(server.start())
+    try:
+        port.setBaudRate(baud)
+        ph = sdk.PacketHandler(2.0)
+        write = sdk.GroupSyncWrite(port, ph, GOAL, 4)
+        read = sdk.GroupSyncRead(port, ph, PRESENT, 4)
+        for i in range(1, 21):
+            write.addParam(i, [0, 8, 0, 0])
+            read.addParam(i)
+        ph.write1ByteTxOnly(port, sdk.BROADCAST_ID, 9, 0)  # Return Delay Time 0
+        time.sleep(0.05)
+        bytes_before = bus.bytes_in + bus.bytes_out
+        t0 = time.monotonic()
+        assert write.txPacket() == OK
+        assert read.fastSyncRead() == OK
+        elapsed = time.monotonic() - t0
+        wire = (bus.bytes_in + bus.bytes_out - bytes_before) * 10 / baud
+        assert wire > 0.05
+        assert wire <= elapsed <= wire + 0.015, (wire, elapsed)
+    finally:
+        port.closePort()
+        server.stop()

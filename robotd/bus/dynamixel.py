@@ -420,7 +420,6 @@ class DynamixelBus(Bus):
         """One Sync Write of every goal. Refuses (ValueError) anything non-finite or outside the
         configured ranges: nothing like that ever reaches a servo."""
         ticks = self._conv.ticks(self._conv.checked(angles))
-        self._settle()
         if not self.uniform:
             for j, t in zip(self.joints, ticks.tolist(), strict=True):
                 self._write(j.id, "goal_position", t)
@@ -429,6 +428,7 @@ class DynamixelBus(Bus):
         size = group.data_length
         for j, t in zip(self.joints, ticks.tolist(), strict=True):
             group.changeParam(j.id, list(t.to_bytes(size, "little")))
+        self._settle()  # as late as it can be: the line is idle from the answer to the write
         result = self._io(group.txPacket)
         if result != _OK:
             raise BusError(f"sync write of goals: {self.ph.getTxRxResult(result)}")

@@ -1,6 +1,13 @@
 """Pseudo-terminal attachment: the mock bus behind a /dev/pts path any program opens like a USB
-adapter (`robotd mockbus`). Replies are written after the servo's Return Delay Time and at the
-bus baud rate; a client opening the pty at another baud rate gets no answers."""
+adapter (`robotd mockbus`). A client opening the pty at another baud rate gets no answers.
+
+Timing is that of the half-duplex wire at the bus baud rate: the bytes a client writes take
+10 bits each on the line, after whatever is still on it; a reply starts the servo's Return
+Delay Time after its instruction's last byte and is handed to the client when its own last
+byte would arrive. The servos' handling (Python here, microseconds in a servo's firmware) runs
+while those bytes are on the line, and only adds when it takes longer than they do. What is
+not modelled is the USB adapter's own latency (up to its latency timer, 1 ms with the udev
+rule), beyond the pty's."""
 
 from __future__ import annotations
 
@@ -75,6 +82,7 @@ class PtyServer:
 
     def serve(self) -> None:
         bus = self.bus
+        wire_free = 0.0  # monotonic time the line is next idle
         while not self._stop.is_set():
             if bus.faults.vanished(bus.now()):
                 if not self.gone:
@@ -93,13 +101,17 @@ class PtyServer:
             except OSError:
                 time.sleep(0.01)
                 continue
+            received = time.monotonic()
             baud = self._client_baud()
             if baud is not None and baud != bus.baudrate:
                 continue  # wrong baud rate: the servos see noise
             byte_time = 10.0 / bus.baudrate
+            # The instruction's last byte is on the line this long after it was written.
+            wire_free = max(received, wire_free) + len(data) * byte_time
             for reply in bus.feed(data):
-                wait = reply.delay + len(reply.data) * byte_time
-                if wait > 2e-4:
+                wire_free += reply.delay + len(reply.data) * byte_time
+                wait = wire_free - time.monotonic()
+                if wait > 1e-4:
                     time.sleep(wait)
                 try:
                     os.write(self.master, reply.data)
