@@ -1,10 +1,12 @@
 """The daemon's loop on OP3 against the pty mock (mock in another process), at 200 Hz and
-500 Hz reading present positions every tick, and at 500 Hz reading them every second tick
-(`control.read_every: 2`), 60 s each by default: achieved rate, tick jitter p50/p99/max,
-overruns, solver time, CPU % of the daemon. Target: 500 Hz with p99 jitter ≤ 0.3 ms and no
-overruns on the 2-core machine.
+500 Hz reading present positions every tick, at 500 Hz reading them every second tick
+(`control.read_every: 2`), and at 500 Hz reading every tick on a 4 Mbit/s bus (the robot file
+with `bus.baudrate: 4000000`; the XM430 goes up to 4.5), 60 s each by default: achieved rate,
+tick jitter p50/p99/max, overruns, solver time, the bus's share, CPU % of the daemon. Target:
+500 Hz with p99 jitter ≤ 0.3 ms and no overruns on the 2-core machine.
 
-Prints one JSON line: {"200": {...}, "500": {...}, "500_read_every_2": {...}}.
+Prints one JSON line: {"200": {...}, "500": {...}, "500_read_every_2": {...},
+"500_4mbit": {...}}.
 Usage: loop.py [SECONDS]
 """
 
@@ -12,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -31,15 +34,19 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def run(rate: float, seconds: float, read_every: int = 1) -> dict:
+def run(rate: float, seconds: float, read_every: int = 1, baudrate: int | None = None) -> dict:
     tmp = Path(tempfile.mkdtemp())
     sock = tmp / "robotd.sock"
     config = CONFIG
-    if read_every != 1:  # the same robot file with the read interval set (it is self-contained)
+    if read_every != 1 or baudrate:  # the same (self-contained) robot file, changed
+        text = CONFIG.read_text().replace(
+            "\ncontrol:\n", f"\ncontrol:\n  read_every: {read_every}\n", 1)
+        if baudrate:
+            text, n = re.subn(r"(?m)^  baudrate: \d+$", f"  baudrate: {baudrate}", text)
+            assert n == 1, "op3.yaml: bus.baudrate not found"
         config = tmp / "op3.yaml"
-        config.write_text(CONFIG.read_text().replace(
-            "\ncontrol:\n", f"\ncontrol:\n  read_every: {read_every}\n", 1))
-    mock = subprocess.Popen([sys.executable, "-m", "robotd", "mockbus", "--config", str(CONFIG)],
+        config.write_text(text)
+    mock = subprocess.Popen([sys.executable, "-m", "robotd", "mockbus", "--config", str(config)],
                             stdout=subprocess.PIPE, text=True)
     pty = mock.stdout.readline().strip()
     daemon = subprocess.Popen([sys.executable, "-m", "robotd", "run", "--config", str(config),
@@ -76,10 +83,13 @@ def run(rate: float, seconds: float, read_every: int = 1) -> dict:
             **{k: after[k] for k in ("write_p50_ms", "write_p99_ms", "collect_p50_ms",
                                      "collect_p99_ms", "request_p50_ms", "request_p99_ms")},
             "cpu_percent": round(100 * cpu, 1),
-            "read_every": read_every, "seconds": seconds}
+            "read_every": read_every,
+            "baudrate": int(re.search(r"(?m)^  baudrate: (\d+)$", config.read_text())[1]),
+            "seconds": seconds}
 
 
 if __name__ == "__main__":
     seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 60.0
     print(json.dumps({"200": run(200.0, seconds), "500": run(500.0, seconds),
-                      "500_read_every_2": run(500.0, seconds, read_every=2)}))
+                      "500_read_every_2": run(500.0, seconds, read_every=2),
+                      "500_4mbit": run(500.0, seconds, baudrate=4_000_000)}))
