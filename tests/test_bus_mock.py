@@ -260,15 +260,20 @@ def test_protocol_1_servos():
     assert ph.write2ByteTxRx(port, 1, 30, 1500)[1] & 0x02  # out of 0–1023: angle limit error
 
 
-def test_pty_answers_take_the_half_duplex_wire_time():
-    """Over the pty, the bytes on the line take their time at the bus baud rate, one after the
-    other: a Sync Write of 20 goals and then a Fast Sync Read cost the robot the wire time of
-    the write, the read request and the answer together (57.6 kbit/s makes it ~55 ms, far above
-    the machine's scheduling noise), not the answer's alone."""
+@pytest.mark.parametrize("attach", ["in-process", "pty"])
+def test_answers_take_the_half_duplex_wire_time(attach):
+    """The bytes on the line take their time at the bus baud rate, one after the other: a Sync
+    Write of 20 goals and then a Fast Sync Read cost the robot the wire time of the write, the
+    read request and the answer together (57.6 kbit/s makes it ~55 ms, far above the machine's
+    scheduling noise), not the answer's alone."""
     baud = 57_600
     bus = MockBus.from_table({i: XM for i in range(1, 21)}, baudrate=baud)
-    server = PtyServer(bus)
-    port = sdk.PortHandler(server.start())
+    server = None
+    if attach == "pty":
+        server = PtyServer(bus)
+        port = sdk.PortHandler(server.start())
+    else:
+        port = MockPort(bus)
     try:
         port.setBaudRate(baud)
         ph = sdk.PacketHandler(2.0)
@@ -289,4 +294,5 @@ def test_pty_answers_take_the_half_duplex_wire_time():
         assert wire <= elapsed <= wire + 0.015, (wire, elapsed)
     finally:
         port.closePort()
-        server.stop()
+        if server is not None:
+            server.stop()

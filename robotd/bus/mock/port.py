@@ -1,7 +1,9 @@
 """In-process attachment: a dynamixel_sdk PortHandler whose wire is a MockBus.
 
-Writes go to the bus; its replies become readable after their delay plus their transmission
-time at the bus baud rate, so timing (Return Delay Time, baud) shows as on a real adapter.
+Writes go to the bus. The half-duplex line is timed as on the pty (`robotd.bus.mock.pty`):
+what is written takes its transmission time at the bus baud rate after whatever is still on the
+line, and a reply becomes readable once its Return Delay Time and its own transmission time
+have passed after that, so timing (Return Delay Time, baud) shows as on a real adapter.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ class MockPort(PortHandler):
         self.bus = bus
         self.latency_ms = latency_ms  # the adapter this port stands for (FTDI at 1 ms)
         self._rx: list[tuple[float, bytes]] = []  # (time the bytes are complete, bytes)
+        self._wire_free = 0.0  # monotonic time the line is next idle
         self.written = 0
 
     # serial side -----------------------------------------------------------------------------
@@ -64,9 +67,10 @@ class MockPort(PortHandler):
         data = bytes(packet)
         self.written += len(data)
         byte_time = 10.0 / self.bus.baudrate
-        done = time.monotonic() + len(data) * byte_time
+        done = max(time.monotonic(), self._wire_free) + len(data) * byte_time
         if self.baudrate == self.bus.baudrate:
             for reply in self.bus.feed(data):
                 done += reply.delay + len(reply.data) * byte_time
                 self._rx.append((done, reply.data))
+        self._wire_free = done
         return len(data)
