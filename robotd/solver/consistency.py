@@ -36,45 +36,52 @@ def signed_margin(poly: np.ndarray, p, edges: list | None = None) -> float:
 
 def shrink(poly: np.ndarray, margin: float) -> np.ndarray:
     """The convex polygon moved inward by `margin` (every edge offset, corners re-intersected).
-    A polygon too small for the margin collapses toward its centroid."""
+    A polygon too small for the margin collapses toward its centroid. (Plain Python: a few
+    corners, where numpy's per-call cost is all there is.)"""
     if margin <= 0 or len(poly) < 3:
         return poly
-    e = np.roll(poly, -1, axis=0) - poly
-    n = np.column_stack([-e[:, 1], e[:, 0]]) / np.hypot(e[:, 0], e[:, 1])[:, None]  # inward
-    pts = poly + margin * n
+    pts = poly.tolist()
+    lines = []  # each edge moved inward: (point, direction)
+    for (ax, ay), (bx, by) in zip(pts, pts[1:] + pts[:1], strict=True):
+        dx, dy = bx - ax, by - ay
+        k = margin / math.hypot(dx, dy)
+        lines.append((ax - k * dy, ay + k * dx, dx, dy))
     out = []
-    for i in range(len(poly)):
-        j = i - 1  # previous edge
-        d1, d2 = e[j], e[i]
-        p1, p2 = pts[j], pts[i]
-        den = d1[0] * d2[1] - d1[1] * d2[0]
+    for (p1x, p1y, d1x, d1y), (p2x, p2y, d2x, d2y) in zip(lines[-1:] + lines[:-1], lines,
+                                                          strict=True):
+        den = d1x * d2y - d1y * d2x  # previous edge × this edge
         if abs(den) < 1e-12:
-            out.append(p2)
+            out.append((p2x, p2y))
             continue
-        s = ((p2[0] - p1[0]) * d2[1] - (p2[1] - p1[1]) * d2[0]) / den
-        out.append(p1 + s * d1)
-    shrunk = np.array(out)
-    centroid = poly.mean(axis=0)
-    if signed_margin(poly, centroid) <= margin:
-        return centroid[None, :].repeat(3, axis=0)
-    return shrunk
+        t = ((p2x - p1x) * d2y - (p2y - p1y) * d2x) / den
+        out.append((p1x + t * d1x, p1y + t * d1y))
+    cx = sum(x for x, _ in pts) / len(pts)
+    cy = sum(y for _, y in pts) / len(pts)
+    if signed_margin(poly, (cx, cy)) <= margin:
+        return np.array([(cx, cy)] * 3)
+    return np.array(out)
 
 
 def clamp_into(poly: np.ndarray, p: np.ndarray) -> np.ndarray:
     """The point of a convex polygon closest to p (p itself when inside)."""
-    if len(poly) < 3 or np.ptp(poly, axis=0).max() < 1e-12:
-        return poly.mean(axis=0) if len(poly) else p.copy()
-    if signed_margin(poly, p) >= 0:
-        return p.copy()
-    best, best_d = p, np.inf
-    for a, b in zip(poly, np.roll(poly, -1, axis=0), strict=True):
-        ab = b - a
-        s = np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-18), 0.0, 1.0)
-        c = a + s * ab
-        d = float(np.dot(p - c, p - c))
+    if len(poly) == 0:
+        return np.array(p, dtype=float)
+    pts = poly.tolist()
+    xs, ys = [x for x, _ in pts], [y for _, y in pts]
+    if len(pts) < 3 or max(max(xs) - min(xs), max(ys) - min(ys)) < 1e-12:
+        return np.array([sum(xs) / len(xs), sum(ys) / len(ys)])
+    px, py = float(p[0]), float(p[1])
+    if signed_margin(poly, (px, py)) >= 0:
+        return np.array([px, py])
+    best, best_d = (px, py), math.inf
+    for (ax, ay), (bx, by) in zip(pts, pts[1:] + pts[:1], strict=True):
+        ex, ey = bx - ax, by - ay
+        t = min(max(((px - ax) * ex + (py - ay) * ey) / max(ex * ex + ey * ey, 1e-18), 0.0), 1.0)
+        cx, cy = ax + t * ex, ay + t * ey
+        d = (px - cx) ** 2 + (py - cy) ** 2
         if d < best_d:
-            best, best_d = c, d
-    return best
+            best, best_d = (cx, cy), d
+    return np.array(best)
 
 
 @dataclass
@@ -145,7 +152,6 @@ class HullCache:
                 if ex * (py - ay) - ey * (px - ax) < -1e-13:  # m²: edges ~0.1 m
                     return False
         return True
-
 
 
 def torsion_radius(polygon: np.ndarray, p) -> float:
@@ -258,7 +264,7 @@ def admissible_wrench(chk: Check, polygon: np.ndarray, mu: float, mass: float, c
         # A wrench with its ZMP at p (force f through p, plus a yaw moment) has the moment
         # (p − c) × f about the CoM; its horizontal part is n_c for this f_xy.
         h = z0 - com[2]
-        n_c = n[:2] - np.cross(com, f)[:2]
+        n_c = n[:2] - [com[1] * f[2] - com[2] * f[1], com[2] * f[0] - com[0] * f[2]]
         if abs(h) > 1e-6:
             f_xy = np.array([n_c[1] + (p[0] - com[0]) * fz,
                              (p[1] - com[1]) * fz - n_c[0]]) / h
@@ -268,8 +274,12 @@ def admissible_wrench(chk: Check, polygon: np.ndarray, mu: float, mass: float, c
     norm = float(np.hypot(*f_xy))
     if norm > limit:
         f_xy = f_xy * (limit / norm)
-    tau_limit = 0.9 * yaw_capacity(mu, fz, polygon, p)
-    tau_z = min(max(tau_z, -tau_limit), tau_limit)
+    # The torsion radius is at least half p's distance to the edges (the region it is measured
+    # on holds the disc of that radius, whose rim every corner is outside of): below that the
+    # limit cannot bind, and the region need not be clipped.
+    if abs(tau_z) > 0.9 * mu * fz * 0.5 * max(signed_margin(polygon, p), 0.0):
+        tau_limit = 0.9 * yaw_capacity(mu, fz, polygon, p)
+        tau_z = min(max(tau_z, -tau_limit), tau_limit)
     f_new = np.array([f_xy[0], f_xy[1], fz])
     n_new = np.array([p[1] * fz - z0 * f_new[1], -p[0] * fz + z0 * f_new[0],
                       p[0] * f_new[1] - p[1] * f_new[0] + tau_z])
