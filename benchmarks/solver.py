@@ -13,6 +13,7 @@ from __future__ import annotations
 import gc
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -28,9 +29,15 @@ CASES = {"human34_reach": ("human34.yaml", "human34_reach.yaml"),
          "human34_fast_reach": ("human34.yaml", "human34_fast_reach.yaml")}
 
 
-def measure(config: str, choreo: str, min_ticks: int = 2000) -> dict:
+def tick_times(config: str, choreo: str, min_ticks: int = 2000,
+               around_run: tuple[Callable[[], None], Callable[[], None]] | None = None
+               ) -> tuple[list[float], list[bool]]:
+    """Seconds per solve and whether it corrected, over whole runs of the choreography until
+    `min_ticks`; `around_run` is called just before and after each run's ticks (the motion's
+    set-up is not timed)."""
     robot = load_robot(ROOT / config)
-    times, corrected = [], []
+    times: list[float] = []
+    corrected: list[bool] = []
     while len(times) < min_ticks:
         motion = Motion(robot, load_choreography(ROOT / "choreography" / choreo, robot),
                         SolverParams.from_robot(robot))
@@ -38,6 +45,8 @@ def measure(config: str, choreo: str, min_ticks: int = 2000) -> dict:
         contacts = list(motion.contacts.values())
         gc.collect()
         gc.disable()
+        if around_run is not None:
+            around_run[0]()
         try:
             for _ in range(int(round(motion.choreography.duration / params.dt))):
                 state = State(motion.t, motion.q, motion.v)
@@ -49,6 +58,13 @@ def measure(config: str, choreo: str, min_ticks: int = 2000) -> dict:
                 motion.t += params.dt
         finally:
             gc.enable()
+            if around_run is not None:
+                around_run[1]()
+    return times, corrected
+
+
+def measure(config: str, choreo: str, min_ticks: int = 2000) -> dict:
+    times, corrected = tick_times(config, choreo, min_ticks)
     ms = np.array(times) * 1e3
     corr = np.array(corrected)
     out = {"p50_ms": round(float(np.median(ms)), 4),

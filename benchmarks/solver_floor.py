@@ -13,25 +13,17 @@ Usage: solver_floor.py
 from __future__ import annotations
 
 import functools
-import gc
 import importlib
 import json
 import time
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from solver import CASES, tick_times  # benchmarks/solver.py: the same runs
 
 import robotd.solver.levels as levels
-from robotd.choreography import load_choreography
-from robotd.model import load_robot
-from robotd.motion import Motion
-from robotd.solver import SolverParams, State, integrate, solve
 
 solve_module = importlib.import_module("robotd.solver.solve")  # the package exports `solve`
-ROOT = Path(__file__).resolve().parents[1] / "configs"
-CASES = {"human34_reach": ("human34.yaml", "human34_reach.yaml"),
-         "op3_reach": ("op3.yaml", "op3_reach.yaml")}
 PIN_CALLS = ("forwardKinematics", "computeJointJacobians", "updateFramePlacements",
              "getFrameJacobian", "getFrameClassicalAcceleration", "centerOfMass",
              "jacobianCenterOfMass", "rnea", "crba", "log3", "exp3", "Force")
@@ -70,43 +62,30 @@ class Timer:
 
 
 def measure(config: str, choreo: str, min_ticks: int = 2000) -> dict:
-    robot = load_robot(ROOT / config)
     timer = Timer()
+    totals = dict.fromkeys(timer.seconds, 0.0)
+    counts = {"calls": 0, "passes": 0}
+    before: dict[str, float] = {}
+
+    def start() -> None:
+        before.update(timer.seconds, calls=timer.calls, passes=timer.passes)
+
+    def stop() -> None:
+        for k, v in timer.seconds.items():
+            totals[k] += v - before[k]
+        counts["calls"] += timer.calls - int(before["calls"])
+        counts["passes"] += timer.passes - int(before["passes"])
+
     saved = {name: getattr(pin, name) for name in PIN_CALLS}
     saved_lapack = {name: getattr(levels, name) for name in LAPACK_CALLS}
     saved_stacked = solve_module.stacked_levels
-    times: list[float] = []
-    totals = {k: 0.0 for k in timer.seconds}
-    calls = passes = 0
     try:
         for name, fn in saved.items():
             setattr(pin, name, timer.wrap(fn, "pinocchio"))
         for name, fn in saved_lapack.items():
             setattr(levels, name, timer.wrap(fn, "lapack"))
         solve_module.stacked_levels = timer.wrap_levels(saved_stacked)
-        while len(times) < min_ticks:
-            motion = Motion(robot, load_choreography(ROOT / "choreography" / choreo, robot),
-                            SolverParams.from_robot(robot))
-            ws, params = motion.ws, motion.params
-            contacts = list(motion.contacts.values())
-            before = dict(timer.seconds)  # the motion's set-up is not a tick
-            calls0, passes0 = timer.calls, timer.passes
-            gc.collect()
-            gc.disable()
-            try:
-                for _ in range(int(round(motion.choreography.duration / params.dt))):
-                    state = State(motion.t, motion.q, motion.v)
-                    t0 = time.perf_counter()
-                    sol = solve(ws, state, motion.tracks, contacts, params)
-                    times.append(time.perf_counter() - t0)
-                    motion.q, motion.v, _ = integrate(ws, motion.q, motion.v, sol.a, params.dt)
-                    motion.t += params.dt
-            finally:
-                gc.enable()
-            for k, v in timer.seconds.items():
-                totals[k] += v - before[k]
-            calls += timer.calls - calls0
-            passes += timer.passes - passes0
+        times, _ = tick_times(config, choreo, min_ticks, (start, stop))
     finally:
         for name, fn in saved.items():
             setattr(pin, name, fn)
@@ -122,9 +101,9 @@ def measure(config: str, choreo: str, min_ticks: int = 2000) -> dict:
             "pinocchio_us": round(per_tick["pinocchio"], 1),
             "lapack_us": round(per_tick["lapack"], 1), "gram_us": round(per_tick["gram"], 1),
             "compiled_us": round(compiled, 1), "compiled_share": round(compiled / mean_tick, 3),
-            "passes_per_tick": round(passes / n, 2),
-            "calls_per_tick": round(calls / n, 1), "ticks": n}
+            "passes_per_tick": round(counts["passes"] / n, 2),
+            "calls_per_tick": round(counts["calls"] / n, 1), "ticks": n}
 
 
 if __name__ == "__main__":
-    print(json.dumps({name: measure(*files) for name, files in CASES.items()}))
+    print(json.dumps({name: measure(*CASES[name]) for name in ("human34_reach", "op3_reach")}))
