@@ -111,6 +111,27 @@ def test_hardware_error_detected_and_cleared_by_reboot(op3):
     assert bus.hardware_error(12) == [] and not bus.read_present().alerts
 
 
+def test_reboot_whose_status_packet_is_lost_is_sent_again(op3):
+    """The servo reboots but its status packet never arrives (noise on the line): the Reboot
+    goes again (harmless: it reboots once more) instead of failing the user's reboot."""
+    mock, bus = in_process(op3)
+    bus.torque(True)
+    mock.faults.overload[12] = 0.0
+    assert bus.hardware_error(12) == ["overload"]
+    handle = mock._reboot
+    calls = []
+
+    def lose_the_first_status(dxl_id, p, t):
+        calls.append(dxl_id)
+        replies = handle(dxl_id, p, t)
+        return [] if len(calls) == 1 else replies
+
+    mock._reboot = lose_the_first_status
+    bus.reboot(12)
+    assert calls == [12, 12]
+    assert bus.hardware_error(12) == []
+
+
 def test_protocol_1_bus_reads_servo_by_servo(tmp_path):
     cfg = one_link_arm(tmp_path / "ax.yaml", "{id: 3, servo: AX-12A, range: [-1.5, 1.5], "
                        "direction: -1}", extra="bus: {protocol: 1.0, baudrate: 1000000}")

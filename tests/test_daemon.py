@@ -219,7 +219,7 @@ def test_hardware_error_then_reboot_and_resume(rig_factory):
     st = rig.wait_state("faulted", timeout=20)
     assert "servo 12 (l_hip_pitch) hardware error: overload" in st["reason"]
     reply = rig.ctl(cmd="reboot", id=12)
-    assert reply["ok"] and reply["hardware_error"] == []
+    assert reply["ok"] and reply["hardware_error"] == [], reply
     assert rig.ctl(cmd="resume")["ok"]
     rig.wait_state("running", timeout=20)
     assert rig.stop() == 0

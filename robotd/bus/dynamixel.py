@@ -441,7 +441,10 @@ class DynamixelBus(Bus):
         if self.protocol != 2.0:
             raise BusError("Protocol 1.0 servos have no Reboot instruction: power-cycle them")
         self._settle()
-        result, error = self._io(self.ph.reboot, self.port, dxl_id)
+        for _ in range(_RETRIES):  # a lost status packet: rebooting again is harmless
+            result, error = self._io(self.ph.reboot, self.port, dxl_id)
+            if result == _OK:
+                break
         self._check(result, error & 0x7F, f"servo {dxl_id}: reboot")
         time.sleep(0.05)  # the servo is back after ~ 30 ms
 

@@ -5,9 +5,10 @@ Timing is that of the half-duplex wire at the bus baud rate: the bytes a client 
 10 bits each on the line, after whatever is still on it; a reply starts the servo's Return
 Delay Time after its instruction's last byte and is handed to the client when its own last
 byte would arrive. The servos' handling (Python here, microseconds in a servo's firmware) runs
-while those bytes are on the line, and only adds when it takes longer than they do. What is
-not modelled is the USB adapter's own latency (up to its latency timer, 1 ms with the udev
-rule), beyond the pty's."""
+while those bytes are on the line, and only adds when it takes longer than they do. Waits
+under 0.2 ms are not slept (a short exchange's answer comes that much early). What is not
+modelled is the USB adapter's own latency (up to its latency timer, 1 ms with the udev rule),
+beyond the pty's."""
 
 from __future__ import annotations
 
@@ -111,8 +112,8 @@ class PtyServer:
             for reply in bus.feed(data):
                 wire_free += reply.delay + len(reply.data) * byte_time
                 wait = wire_free - time.monotonic()
-                if wait > 1e-4:
-                    time.sleep(wait)
+                if wait > 2e-4:  # shorter waits are not slept: a loaded machine oversleeps
+                    time.sleep(wait)  # them by milliseconds, past the SDK's packet timeout
                 try:
                     os.write(self.master, reply.data)
                 except OSError:
