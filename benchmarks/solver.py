@@ -47,12 +47,14 @@ def tick_times(config: str, choreo: str, min_ticks: int = 2000,
         gc.disable()
         if around_run is not None:
             around_run[0]()
+        active: tuple = ()  # the warm start, as `Motion.step` carries it
         try:
             for _ in range(int(round(motion.choreography.duration / params.dt))):
-                state = State(motion.t, motion.q, motion.v)
+                state = State(motion.t, motion.q, motion.v, active)
                 t0 = time.perf_counter()
                 sol = solve(ws, state, motion.tracks, contacts, params)
                 times.append(time.perf_counter() - t0)
+                active = sol.active
                 corrected.append(sol.corrected)
                 motion.q, motion.v, _ = integrate(ws, motion.q, motion.v, sol.a, params.dt)
                 motion.t += params.dt

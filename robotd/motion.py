@@ -117,6 +117,7 @@ class Motion:
         self.q = (robot.q0 if q is None else q).copy()
         self.v = np.zeros(robot.model.nv) if v is None else v.copy()
         self.t = 0.0
+        self._active: tuple[tuple[int, int], ...] = ()  # the joint-range rows of the last tick
         g = robot.config.control.gains.contact
         self._contact_gains = Gains(g.kp, g.kd)
         self.tracks = list(choreography.tracks)
@@ -196,7 +197,9 @@ class Motion:
             self._apply_events()
         dt = self.params.dt
         contacts = list(self.contacts.values())
-        sol = solve(self.ws, State(self.t, self.q, self.v), self.tracks, contacts, self.params)
+        sol = solve(self.ws, State(self.t, self.q, self.v, self._active), self.tracks, contacts,
+                    self.params)
+        self._active = sol.active
         t = self.t
         if np.all(np.isfinite(sol.a)):
             tau = self._torques(contacts, sol.a)

@@ -17,7 +17,7 @@ from robotd.geometry import convex_hull
 from robotd.model import load_robot
 from robotd.model.robot import sole_corners
 from robotd.motion import Motion
-from robotd.solver import SolverParams, State, Trajectory, solve
+from robotd.solver import SolverParams, State, Trajectory, integrate, solve
 from robotd.solver.consistency import signed_margin
 from robotd.solver.tracks import ComTrack, FramePositionTrack, Gains
 from tests.conftest import CONFIGS
@@ -256,6 +256,64 @@ def test_stacked_levels_equal_the_levels_one_by_one(robots, robot, choreo):
             assert got[2] == pytest.approx(ref[2], rel=1e-6)
         motion.step()
     assert fast > 150 and with_limits > 40, (fast, with_limits)  # the rest fell back
+
+
+def test_warm_start_plans_as_a_cold_start_with_one_solve_a_tick(robots, monkeypatch):
+    """The human34 reach rests its waist roll on its bound for two thirds of the motion. Carried
+    from tick to tick (as `Motion.step` does), its range row joins the first solve: the plan is
+    the cold start's bit for bit, and the levels are solved once a tick instead of twice."""
+    r = robots["human34"]
+    passes = {"n": 0}
+    stacked = _solve_mod.stacked_levels
+
+    def counted(*args):
+        passes["n"] += 1
+        return stacked(*args)
+
+    monkeypatch.setattr(_solve_mod, "stacked_levels", counted)
+    runs = {}
+    for warm in (False, True):
+        motion = Motion(r, load_choreography(CHOREO / "human34_reach.yaml", r),
+                        SolverParams.from_robot(r))
+        contacts = list(motion.contacts.values())
+        active, out, limited = (), [], 0
+        passes["n"] = 0
+        for _ in range(600):
+            sol = solve(motion.ws, State(motion.t, motion.q, motion.v, active), motion.tracks,
+                        contacts, motion.params)
+            active = sol.active if warm else ()
+            limited += bool(sol.limited)
+            out.append(sol.a.copy())
+            motion.q, motion.v, _ = integrate(motion.ws, motion.q, motion.v, sol.a,
+                                              motion.params.dt)
+            motion.t += motion.params.dt
+        runs[warm] = (np.array(out), passes["n"], limited)
+    (cold, cold_passes, cold_limited), (warm, warm_passes, warm_limited) = runs[False], runs[True]
+    assert np.array_equal(cold, warm)
+    assert cold_limited == warm_limited > 300
+    # Cold: a second solve on every tick with the row; warm: only on the tick it first joins.
+    assert cold_passes == 600 + cold_limited and warm_passes == 601
+
+
+def test_a_warm_start_row_the_solve_does_not_need_is_dropped(robots):
+    """A range row carried over for a joint far from its bound (held at its acceleration limit,
+    which would fling it) has a dual pulling the joint back inward: it is dropped, and the solve
+    is the cold one."""
+    r = robots["op3"]
+    motion = Motion(r, load_choreography(CHOREO / "op3_reach.yaml", r), SolverParams.from_robot(r))
+    for _ in range(50):
+        motion.step()
+    contacts = list(motion.contacts.values())
+    ws = motion.ws
+    elbow = next(j for j, n in enumerate(ws.names) if n.endswith("_el"))
+    state = State(motion.t, motion.q, motion.v)
+    cold = solve(ws, state, motion.tracks, contacts, motion.params)
+    assert not cold.active
+    for side in (1, -1):
+        warm = solve(ws, State(state.t, state.q, state.v, ((elbow, side),)), motion.tracks,
+                     contacts, motion.params)
+        assert warm.active == () and warm.limited == []
+        assert np.allclose(warm.a, cold.a, rtol=0, atol=1e-12)
 
 
 def test_support_polygon_is_the_hull_of_the_sole_corners_every_tick(robots):

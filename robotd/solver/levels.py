@@ -123,7 +123,7 @@ _dpotrs, _dtrtrs, _dposv = lapack.dpotrs, lapack.dtrtrs, lapack.dposv
 def stacked_levels(offset: np.ndarray, jac: np.ndarray, rhs: np.ndarray, scale: np.ndarray | None,
                    strict: list[tuple[int, float]], m_low: int, m_post: int, k0: float,
                    w0: float
-                   ) -> tuple[np.ndarray, float, float] | None:
+                   ) -> tuple[np.ndarray, float, float, np.ndarray] | None:
     """All levels in one Cholesky factorisation, when that is exact; None otherwise (the
     caller then runs the levels one by one).
 
@@ -147,7 +147,11 @@ def stacked_levels(offset: np.ndarray, jac: np.ndarray, rhs: np.ndarray, scale: 
     Gram matrix in the null space of the strict rows), i.e. d₂ ← d₂ − k (G₂₂ + k E)⁻¹ r₂.
 
     `scale` None: all ones. Returns (θ̈, SR damping k and manipulability w of the track
-    level)."""
+    level, y = G⁻¹ d). y is the dual of the rows: x = Sᵀ y solves min ½‖x‖² + ‖r‖²/(2 k0)
+    subject to the strict and track rows exactly and the posture rows up to r, the problem these
+    levels are when the conditions above hold (with d₂ as modified for a damped track level).
+    So a strict row standing for an inequality s x ≤ b is needed where its y ≤ 0, and where
+    y > 0 the solution would leave the bound inward without it."""
     n = jac.shape[1]
     m_strict = 0
     for size, _ in strict:
@@ -201,4 +205,4 @@ def stacked_levels(offset: np.ndarray, jac: np.ndarray, rhs: np.ndarray, scale: 
     if info:
         return None
     x = y @ s_mat
-    return offset + (x if scale is None else scale * x), k, w
+    return offset + (x if scale is None else scale * x), k, w, y

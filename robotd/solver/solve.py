@@ -72,6 +72,10 @@ class State:
     t: float  # s since the choreography started
     q: np.ndarray  # nq, Pinocchio order
     v: np.ndarray  # nv
+    # The joint-range rows the last tick ended with, (joint index, +1 upper / −1 lower bound):
+    # a warm start. They join the first solve at this tick's bounds, and each one the solve
+    # does not need (its dual says the joint would move inward) is dropped again.
+    active: tuple[tuple[int, int], ...] = ()
 
 
 @dataclass
@@ -93,6 +97,7 @@ class Solution:
     high_rank: int  # numerical rank of the strict rows
     limited: list[str] = field(default_factory=list)  # joints held at a range bound this tick,
     # and "base_tilt" when the base was held at its tilt limit
+    active: tuple[tuple[int, int], ...] = ()  # the joint-range rows, for the next tick's State
 
 
 class Workspace:
@@ -229,19 +234,23 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
     stack = ws.stack(contacts, tracks)
     jac, rhs, errors = stack.assemble(kin, t, v)
     lo, hi, scale = joint_box(ws, q, v, params)
-    limits: dict[int, float] = {}
+    limits: dict[int, float] = {}  # joint index → the bound its θ̈ is held at
+    sides: dict[int, int] = {}  # joint index → +1 upper, −1 lower
     tilt = None
     if ws.free and params.max_tilt is not None:
         tilt = tilt_row(kin, v, params.max_tilt, params.brake_acceleration,
                         params.max_acceleration, params.dt)
     bounds: list[tuple[np.ndarray, float]] = []  # the tilt row, once it binds
 
-    def solve_with_limits(extra: tuple[np.ndarray, np.ndarray] | None, offset: np.ndarray):
+    def solve_with_limits(extra: tuple[np.ndarray, np.ndarray] | None, offset: np.ndarray,
+                          hinted: set[int] | None = None):
         """Levels, each in the null space of those before: contacts and user-strict tracks
         (eqs. 1–2, then the null-space damping of eq. 3), joint ranges/speeds, the correction's
         base rows when given, tracks (SR-inverse, eqs. 4–7), posture. Strict levels only
         conflict when the demand is infeasible; then the earlier one wins. Rows for joints that
-        would leave their range are added and the levels below the first solved again."""
+        would leave their range are added and the levels below the first solved again.
+        `hinted`: the range rows already in `limits` from the warm start, each dropped (and the
+        levels solved again) when the solve does not need it."""
         # Null-space damping −K_D N₁ D v (eq. 3) as a shift of the offset: the strict rows take
         # back its part in their row space, which leaves exactly N₁ of it (see stacked_levels).
         damp = scale * scale * v
@@ -249,16 +258,26 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
         best = None
         for _ in range(params.limit_iterations + 1):
             result = _levels(ws, stack, jac, rhs, limits, bounds, extra, start, scale, params)
-            if best is not None and _contact_residual(stack, jac, rhs, result[0]) > 1e-6:
-                break  # these range rows and the contacts cannot all hold: the contacts win
+            if (hinted or best is not None) and \
+                    _contact_residual(stack, jac, rhs, result[0]) > 1e-6:
+                if hinted:  # a warm start the contacts cannot hold: start cold
+                    _drop(limits, sides, hinted, set(hinted))
+                    continue
+                if best is not None:
+                    break  # these range rows and the contacts cannot all hold: the contacts win
+            if hinted and _drop(limits, sides, hinted, _unneeded(hinted, limits, sides,
+                                                                 result[4])):
+                continue  # solved again without the warm-start rows it did not need
             best = result
-            added = _add_limits(ws, result[0], lo, hi, limits)
+            added = _add_limits(ws, result[0], lo, hi, limits, sides)
             if tilt is not None and not bounds and float(tilt[0] @ result[0]) > tilt[1] + 1e-9:
                 bounds.append(tilt)
                 added = True
             if not added:
                 break
-        a, k, w, rank = best
+        if best is None:  # every pass went to dropping warm-start rows: the last one is cold
+            best = result
+        a, k, w, rank, _ = best
         # Last resort when the rows could not all be met: no joint is ever asked for more than
         # max_acceleration. (Range rows that conflict with the contacts give way to them; the
         # integrator's clamp is then the net.)
@@ -268,7 +287,12 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
             a[ws.idx_v] = np.clip(joints, -params.max_acceleration, params.max_acceleration)
         return a, k, w, rank, clipped
 
-    a, k, w, rank, _ = solve_with_limits(None, ws.zero_v)
+    hinted: set[int] = set()
+    for j, side in state.active:
+        limits[j] = float(hi[j] if side > 0 else lo[j])
+        sides[j] = side
+        hinted.add(j)
+    a, k, w, rank, _ = solve_with_limits(None, ws.zero_v, hinted)
 
     polygon = ws.hull.polygon(kin.data, [c.contact for c in contacts])
     corrected = False
@@ -292,17 +316,40 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
                     failed=list(failed), corrected=corrected, zmp_margin=chk.zmp_margin,
                     capture_point=chk.capture_point, capture_margin=chk.capture_margin,
                     track_errors=errors, damping=k, manipulability=w, high_rank=rank,
-                    limited=[ws.names[i] for i in sorted(limits)] + ["base_tilt"] * bool(bounds))
+                    limited=[ws.names[i] for i in sorted(limits)] + ["base_tilt"] * bool(bounds),
+                    active=tuple((j, sides[j]) for j in sorted(limits)))
+
+
+def _unneeded(hinted: set[int], limits: dict[int, float], sides: dict[int, int],
+              duals: np.ndarray | None) -> set[int]:
+    """The warm-start rows the solve does not need: those whose dual pulls the joint toward
+    its bound (`stacked_levels`: a row for θ̈ ≤ b is needed where y ≤ 0, θ̈ ≥ b where y ≥ 0).
+    Without duals (the levels were solved one by one) all of them, to start cold."""
+    if duals is None:
+        return set(hinted)
+    return {j for j, y in zip(limits, duals.tolist(), strict=True)
+            if j in hinted and sides[j] * y > 0.0}
+
+
+def _drop(limits: dict[int, float], sides: dict[int, int], hinted: set[int],
+          joints: set[int]) -> bool:
+    """Remove these range rows (and from the warm start). True when any were removed."""
+    for j in joints:
+        limits.pop(j, None)
+        sides.pop(j, None)
+    hinted -= joints
+    return bool(joints)
 
 
 def _levels(ws: Workspace, stack: RowStack, jac: np.ndarray, rhs: np.ndarray,
             limits: dict[int, float], bounds: list[tuple[np.ndarray, float]],
             extra: tuple[np.ndarray, np.ndarray] | None,
             start: np.ndarray, scale: np.ndarray, params: SolverParams
-            ) -> tuple[np.ndarray, float, float, int]:
+            ) -> tuple[np.ndarray, float, float, int, np.ndarray | None]:
     """One pass over the levels: (θ̈, SR damping k and manipulability w of the track level, rank
-    of the contact rows). One Cholesky of the stacked rows when that is exact, else level by
-    level. The strict levels: contacts and `high` tracks, joint-range rows (`limits`, joint
+    of the contact rows, the duals of the joint-range rows in `limits` order or None when the
+    levels were solved one by one). One Cholesky of the stacked rows when that is exact, else
+    level by level. The strict levels: contacts and `high` tracks, joint-range rows (`limits`, joint
     index → θ̈) and other bound rows (`bounds`: the base's tilt), the correction's base rows
     (`extra`)."""
     m1 = stack.m_strict
@@ -327,9 +374,9 @@ def _levels(ws: Workspace, stack: RowStack, jac: np.ndarray, rhs: np.ndarray,
                           [(len(r), e) for r, e in zip(strict_rhs, eps, strict=True)],
                           stack.m_low, stack.m_post, params.sr_k0, params.sr_w0)
     if fast is not None:
-        return fast[0], fast[1], fast[2], m1
-    return _levels_one_by_one(_Rows.split(stack, jac, rhs), strict_jac, strict_rhs, eps,
-                              start, scale, params)
+        return fast[0], fast[1], fast[2], m1, fast[3][m1:m1 + len(limits)]
+    return (*_levels_one_by_one(_Rows.split(stack, jac, rhs), strict_jac, strict_rhs, eps,
+                                start, scale, params), None)
 
 
 def _levels_one_by_one(rows: _Rows, strict_jac: list, strict_rhs: list, eps: list[float],
@@ -358,7 +405,7 @@ def _contact_residual(stack: RowStack, jac: np.ndarray, rhs: np.ndarray, a: np.n
 
 
 def _add_limits(ws: Workspace, a: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                limits: dict[int, float], per_pass: int = 3) -> bool:
+                limits: dict[int, float], sides: dict[int, int], per_pass: int = 3) -> bool:
     """Add strict rows θ̈_j = bound for the joints whose θ̈_j leaves its interval furthest (an
     active set over the box of `joint_box`), at most `per_pass` at a time: the levels are solved
     again with them before the next ones are judged, because fixing one joint often brings the
@@ -373,7 +420,9 @@ def _add_limits(ws: Workspace, a: np.ndarray, lo: np.ndarray, hi: np.ndarray,
         if excess[i] <= 1e-9 or added == per_pass:
             break
         if i not in limits:
-            limits[i] = float(hi[i] if aj[i] > hi[i] else lo[i])
+            upper = aj[i] > hi[i]
+            limits[i] = float(hi[i] if upper else lo[i])
+            sides[i] = 1 if upper else -1
             added += 1
     return added > 0
 
