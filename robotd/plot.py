@@ -67,7 +67,7 @@ def plot_recording(path: str | Path, out_dir: str | Path) -> list[Path]:
     margin = 1e3 * float(np.nanmin(d["zmp_margin"])) if "zmp_margin" in d else np.nan
     ax.set(title=f"{title}\nZMP over the support polygon (min margin {margin:.1f} mm)",
            xlabel="x [m]", ylabel="y [m]", aspect="equal")
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=8)  # off the trace
     written.append(_save(fig, out / "zmp.png"))
 
     # 2. Joint angles against their ranges.
