@@ -6,11 +6,15 @@ read from the recording's contact errors, which a released contact does not have
 Prints one JSON line: {choreography: {"consistent": {...}, "no_consistency": {...}}} with
 feet drift (largest sole-corner displacement, mm), min ZMP margin (mm), |ZMP − rnea ZMP| max (mm),
 valid/ticks, corrected ticks, final error of each track (mm or mrad), max |θ̈| and clamp events.
+`--markdown`: the README's table instead (final errors of the choreography's own tracks, not
+the balance, base-level and posture tracks every choreography has).
+Usage: motions.py [--markdown]
 """
 
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -76,9 +80,30 @@ def measure(config: str, choreo: str, consistency: bool) -> dict:
             for k, v in out.items()}
 
 
+_MODES = (("consistent", "consistent"), ("no_consistency", "`--no-consistency`"))
+_COMMON_TRACKS = {"balance_com", "base_level", "posture"}
+
+
+def markdown(results: dict) -> str:
+    lines = ["| choreography | mode | feet drift [mm] | min ZMP margin [mm] | ZMP vs rnea [mm] | "
+             "valid | corrected | final error | max \\|θ̈\\| | clamp |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, modes in results.items():
+        for key, label in _MODES:
+            m = modes[key]
+            errors = ", ".join(f"{t} {e:.2f}" for t, e in m["final_error"].items()
+                               if t not in _COMMON_TRACKS)
+            lines.append(f"| {name} | {label} | {m['drift_mm']:.3f} | "
+                         f"{m['min_zmp_margin_mm']:.1f} | {m['zmp_vs_rnea_mm']:.5f} | "
+                         f"{m['valid']} | {m['corrected']} | {errors} | "
+                         f"{m['max_abs_acc']:.1f} | {m['clamped']} |")
+    return "\n".join(lines)
+
+
 if __name__ == "__main__":
     cases = {f.stem: ("human34.yaml" if f.stem.startswith("human34") else "op3.yaml", f.stem)
              for f in sorted((ROOT / "choreography").glob("*.yaml"))}
-    print(json.dumps({name: {"consistent": measure(cfg, ch, True),
-                             "no_consistency": measure(cfg, ch, False)}
-                      for name, (cfg, ch) in cases.items()}))
+    results = {name: {"consistent": measure(cfg, ch, True),
+                      "no_consistency": measure(cfg, ch, False)}
+               for name, (cfg, ch) in cases.items()}
+    print(markdown(results) if "--markdown" in sys.argv[1:] else json.dumps(results))
