@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 
 import dynamixel_sdk as sdk
@@ -214,6 +215,10 @@ def test_reboot_clears_an_overload(chain):
 
 
 def test_return_delay_time_shows_in_the_timing(chain):
+    """Over the pty the servos answer from a thread of this process, which waits for the GIL
+    while the SDK polls the port: at Python's default 5 ms switch interval that wait can exceed
+    the 0.5 ms being measured (the mock times answers from the instruction, so a late thread
+    absorbs the delay instead of adding it). A real adapter has no GIL: switch sooner."""
     _, port, ph = chain
 
     def round_trip() -> float:
@@ -222,10 +227,15 @@ def test_return_delay_time_shows_in_the_timing(chain):
             ph.read4ByteTxRx(port, 8, PRESENT)
         return (time.perf_counter() - t0) / 20
 
-    slow = min(round_trip() for _ in range(3))  # factory default 250 × 2 µs (best of three:
-    ph.write1ByteTxRx(port, 8, 9, 0)  # a busy machine only ever adds time)
-    fast = min(round_trip() for _ in range(3))
-    assert slow - fast > 0.0004
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-4)
+    try:
+        slow = min(round_trip() for _ in range(3))  # factory default 250 × 2 µs (best of three:
+        ph.write1ByteTxRx(port, 8, 9, 0)  # a busy machine only ever adds time)
+        fast = min(round_trip() for _ in range(3))
+    finally:
+        sys.setswitchinterval(interval)
+    assert slow - fast > 0.0004, (slow, fast)
 
 
 def test_wrong_baud_rate_gets_no_answer(chain):
