@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 
@@ -215,10 +216,8 @@ def test_reboot_clears_an_overload(chain):
 
 
 def test_return_delay_time_shows_in_the_timing(chain):
-    """Over the pty the servos answer from a thread of this process, which waits for the GIL
-    while the SDK polls the port: at Python's default 5 ms switch interval that wait can exceed
-    the 0.5 ms being measured (the mock times answers from the instruction, so a late thread
-    absorbs the delay instead of adding it). A real adapter has no GIL: switch sooner."""
+    """The Return Delay Time's 0.5 ms shows in a read's round trip. (A GIL wait longer than it
+    would absorb it: the mock times answers from the instruction; see `_prompt_gil`.)"""
     _, port, ph = chain
 
     def round_trip() -> float:
@@ -227,15 +226,24 @@ def test_return_delay_time_shows_in_the_timing(chain):
             ph.read4ByteTxRx(port, 8, PRESENT)
         return (time.perf_counter() - t0) / 20
 
-    interval = sys.getswitchinterval()
-    sys.setswitchinterval(1e-4)
-    try:
+    with _prompt_gil():
         slow = min(round_trip() for _ in range(3))  # factory default 250 × 2 µs (best of three:
         ph.write1ByteTxRx(port, 8, 9, 0)  # a busy machine only ever adds time)
         fast = min(round_trip() for _ in range(3))
+    assert slow - fast > 0.0004, (slow, fast)
+
+
+@contextlib.contextmanager
+def _prompt_gil():
+    """Timing over the pty: the servos answer from a thread of this process, which waits for
+    the GIL while the SDK polls the port, up to Python's 5 ms switch interval each time. A real
+    adapter has no GIL: switch sooner while timing."""
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-4)
+    try:
+        yield
     finally:
         sys.setswitchinterval(interval)
-    assert slow - fast > 0.0004, (slow, fast)
 
 
 def test_wrong_baud_rate_gets_no_answer(chain):
@@ -295,10 +303,11 @@ def test_answers_take_the_half_duplex_wire_time(attach):
         ph.write1ByteTxOnly(port, sdk.BROADCAST_ID, 9, 0)  # Return Delay Time 0
         time.sleep(0.05)
         bytes_before = bus.bytes_in + bus.bytes_out
-        t0 = time.monotonic()
-        assert write.txPacket() == OK
-        assert read.fastSyncRead() == OK
-        elapsed = time.monotonic() - t0
+        with _prompt_gil():
+            t0 = time.monotonic()
+            assert write.txPacket() == OK
+            assert read.fastSyncRead() == OK
+            elapsed = time.monotonic() - t0
         wire = (bus.bytes_in + bus.bytes_out - bytes_before) * 10 / baud
         assert wire > 0.05
         assert wire <= elapsed <= wire + 0.015, (wire, elapsed)
