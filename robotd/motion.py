@@ -89,10 +89,9 @@ def default_tracks(robot: Robot, tracks: list[Track]) -> list[Track]:
         pitch_yaw = FrameOrientationTrack("base_level", base, weight=c.balance.base_weight,
                                           gains=posture_gains, axes=(1, 2))
         roll = FrameOrientationTrack("base_level", base, axes=(0,))
-        free_roll = _independent(robot, tracks + out + [pitch_yaw], roll)
         out.append(FrameOrientationTrack("base_level", base, weight=c.balance.base_weight,
-                                         gains=posture_gains,
-                                         axes=(0, 1, 2) if free_roll else (1, 2)))
+                                         gains=posture_gains)
+                   if _independent(robot, tracks + out + [pitch_yaw], roll) else pitch_yaw)
     if not any(isinstance(t, PostureTrack) and t.priority == "posture" for t in tracks):
         ws_idx = [(j.idx_q, j.idx_v) for j in robot.joints]
         out.append(PostureTrack("posture", [i for i, _ in ws_idx], [i for _, i in ws_idx],

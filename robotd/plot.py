@@ -72,21 +72,14 @@ def plot_recording(path: str | Path, out_dir: str | Path) -> list[Path]:
 
     # 2. Joint angles against their ranges.
     names, goal = d["joint_names"], d["goal"]
-    n = len(names)
-    cols = 4
-    rows = max(1, int(np.ceil(n / cols)))
-    fig, axes = plt.subplots(rows, cols, figsize=(14, 1.9 * rows), sharex=True, squeeze=False)
-    for i, ax in enumerate(axes.flat):
-        if i >= n:
-            ax.axis("off")
-            continue
+    fig, axes = _joint_grid(plt, len(names))
+    for i, ax in enumerate(axes):
         lo, hi = d["joint_lower"][i], d["joint_upper"][i]
         ax.axhspan(lo, hi, color="tab:green", alpha=0.1)
         ax.axhline(lo, color="tab:green", lw=0.8)
         ax.axhline(hi, color="tab:green", lw=0.8)
         ax.plot(t, goal[:, i], lw=1)
         ax.set_title(str(names[i]), fontsize=8)
-        ax.tick_params(labelsize=7)
     fig.suptitle(f"{title}: joint goals [rad] within their ranges (green)")
     written.append(_save(fig, out / "joints.png"))
 
@@ -119,19 +112,14 @@ def plot_recording(path: str | Path, out_dir: str | Path) -> list[Path]:
     # 5. Planned joint torques against what each servo can give.
     if "torque" in d and "torque_limit" in d:
         tau, limit = d["torque"], d["torque_limit"]
-        fig, axes = plt.subplots(rows, cols, figsize=(14, 1.9 * rows), sharex=True,
-                                 squeeze=False)
-        for i, ax in enumerate(axes.flat):
-            if i >= n:
-                ax.axis("off")
-                continue
+        fig, axes = _joint_grid(plt, len(names))
+        for i, ax in enumerate(axes):
             if np.isfinite(limit[i]):
                 ax.axhspan(-limit[i], limit[i], color="tab:green", alpha=0.1)
             ax.plot(t, tau[:, i], lw=1)
             peak = float(np.nanmax(np.abs(tau[:, i]))) if len(tau) else 0.0
             share = f" · {100 * peak / limit[i]:.0f} %" if np.isfinite(limit[i]) else ""
             ax.set_title(f"{names[i]}{share}", fontsize=8)
-            ax.tick_params(labelsize=7)
         fig.suptitle(f"{title}: planned joint torques [N·m] within the servos' stall torque "
                      "(green; title: peak share)")
         written.append(_save(fig, out / "torques.png"))
@@ -155,6 +143,17 @@ def plot_recording(path: str | Path, out_dir: str | Path) -> list[Path]:
         axes[2].legend(fontsize=8)
         written.append(_save(fig, out / "physics.png"))
     return written
+
+
+def _joint_grid(plt, n: int):
+    """A figure with one small panel per joint, four across: (figure, the n panels)."""
+    rows = max(1, int(np.ceil(n / 4)))
+    fig, axes = plt.subplots(rows, 4, figsize=(14, 1.9 * rows), sharex=True, squeeze=False)
+    for ax in axes.flat[n:]:
+        ax.axis("off")
+    for ax in axes.flat[:n]:
+        ax.tick_params(labelsize=7)
+    return fig, list(axes.flat[:n])
 
 
 def _save(fig, path: Path) -> Path:

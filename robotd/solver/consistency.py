@@ -13,7 +13,7 @@ from robotd.geometry import convex_hull
 GRAVITY = 9.81
 
 
-def _edges(poly: np.ndarray) -> list[tuple[float, float, float, float]]:
+def polygon_edges(poly: np.ndarray) -> list[tuple[float, float, float, float]]:
     """(corner x, corner y, inward unit normal x, y) of each edge of a CCW polygon."""
     pts = poly.tolist()
     out = []
@@ -31,7 +31,7 @@ def signed_margin(poly: np.ndarray, p, edges: list | None = None) -> float:
         return -math.inf
     px, py = float(p[0]), float(p[1])
     return min(nx * (px - ax) + ny * (py - ay)
-               for ax, ay, nx, ny in (edges if edges is not None else _edges(poly)))
+               for ax, ay, nx, ny in (edges if edges is not None else polygon_edges(poly)))
 
 
 def shrink(poly: np.ndarray, margin: float) -> np.ndarray:
@@ -206,7 +206,7 @@ def check(wrench: np.ndarray, polygon: np.ndarray, mu: float, com: np.ndarray,
     cx, cy, cz = com.tolist()
     omega = math.sqrt(GRAVITY / max(cz - z0, 1e-3))
     xx, xy = cx + float(vcom[0]) / omega, cy + float(vcom[1]) / omega
-    edges = _edges(polygon) if len(polygon) >= 3 else []
+    edges = polygon_edges(polygon) if len(polygon) >= 3 else []
     margin = signed_margin(polygon, (zx, zy), edges)
     xi_margin = signed_margin(polygon, (xx, xy), edges)
     zmp, xi = np.array([zx, zy]), np.array([xx, xy])

@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dposv
 
+from robotd.solver.consistency import polygon_edges
 from robotd.solver.kinematics import Kinematics
 from robotd.solver.solve import Workspace
 from robotd.solver.tracks.contact import ContactTrack
@@ -41,14 +42,8 @@ class ContactSplit:
             corners = c.contact.polygon
             rho2 = float(np.mean(np.sum((corners - corners.mean(axis=0)) ** 2, axis=1))) / 2.0
             winv.append(np.r_[np.ones(3), np.full(3, max(rho2, 1e-6))])
-            edges = []
-            pts = corners.tolist()
-            for (ax, ay), (bx, by) in zip(pts, pts[1:] + pts[:1], strict=True):
-                length = math.hypot(bx - ax, by - ay)
-                if length > 1e-12:
-                    nx, ny = -(by - ay) / length, (bx - ax) / length  # inward (CCW polygon)
-                    edges.append((nx, ny, nx * ax + ny * ay))
-            self.edges.append(edges)
+            self.edges.append([(nx, ny, nx * ax + ny * ay)  # inward normal, offset
+                               for ax, ay, nx, ny in polygon_edges(corners)])
         self.winv = np.concatenate(winv) if winv else np.zeros(0)
         self._jac: np.ndarray | None = None
 
