@@ -215,22 +215,40 @@ def test_reboot_clears_an_overload(chain):
     assert ph.write1ByteTxRx(port, 6, TORQUE, 1) == (OK, 0)
 
 
-def test_return_delay_time_shows_in_the_timing(chain):
-    """The Return Delay Time's 0.5 ms shows in a read's round trip. (A GIL wait longer than it
-    would absorb it: the mock times answers from the instruction; see `_prompt_gil`.)"""
-    _, port, ph = chain
+@pytest.mark.parametrize("attach", ["in-process", "pty"])
+def test_return_delay_time_shows_in_the_timing(attach):
+    """The Return Delay Time's 0.5 ms shows in a read's round trip. At 57.6 kbit/s the round
+    trip is ~5 ms of wire, under which the mock's own handling hides (at 1 Mbit/s a slow
+    handling outlasts the 0.3 ms of wire and absorbs part of the delay, as it is timed from the
+    instruction; see also `_prompt_gil`)."""
+    with _slow_chain(attach) as (_, port, ph):
 
-    def round_trip() -> float:
-        t0 = time.perf_counter()
-        for _ in range(20):
-            ph.read4ByteTxRx(port, 8, PRESENT)
-        return (time.perf_counter() - t0) / 20
+        def round_trip() -> float:
+            t0 = time.perf_counter()
+            for _ in range(10):
+                ph.read4ByteTxRx(port, 8, PRESENT)
+            return (time.perf_counter() - t0) / 10
 
-    with _prompt_gil():
-        slow = min(round_trip() for _ in range(3))  # factory default 250 × 2 µs (best of three:
-        ph.write1ByteTxRx(port, 8, 9, 0)  # a busy machine only ever adds time)
-        fast = min(round_trip() for _ in range(3))
-    assert slow - fast > 0.0004, (slow, fast)
+        with _prompt_gil():
+            slow = min(round_trip() for _ in range(3))  # factory default 250 × 2 µs (best of
+            ph.write1ByteTxRx(port, 8, 9, 0)  # three: a busy machine only ever adds time)
+            fast = min(round_trip() for _ in range(3))
+    assert slow - fast > 0.0004, (slow, fast)  # 0.5 ms
+
+
+@contextlib.contextmanager
+def _slow_chain(attach: str, baud: int = 57_600):
+    """20 XM430-W350 at a slow baud rate, in-process or over a pty: (bus, port, handler)."""
+    bus = MockBus.from_table({i: XM for i in range(1, 21)}, baudrate=baud)
+    server = PtyServer(bus) if attach == "pty" else None
+    port = sdk.PortHandler(server.start()) if server is not None else MockPort(bus)
+    try:
+        port.setBaudRate(baud)
+        yield bus, port, sdk.PacketHandler(2.0)
+    finally:
+        port.closePort()
+        if server is not None:
+            server.stop()
 
 
 @contextlib.contextmanager
@@ -285,16 +303,7 @@ def test_answers_take_the_half_duplex_wire_time(attach):
     read request and the answer together (57.6 kbit/s makes it ~55 ms, far above the machine's
     scheduling noise), not the answer's alone."""
     baud = 57_600
-    bus = MockBus.from_table({i: XM for i in range(1, 21)}, baudrate=baud)
-    server = None
-    if attach == "pty":
-        server = PtyServer(bus)
-        port = sdk.PortHandler(server.start())
-    else:
-        port = MockPort(bus)
-    try:
-        port.setBaudRate(baud)
-        ph = sdk.PacketHandler(2.0)
+    with _slow_chain(attach, baud) as (bus, port, ph):
         write = sdk.GroupSyncWrite(port, ph, GOAL, 4)
         read = sdk.GroupSyncRead(port, ph, PRESENT, 4)
         for i in range(1, 21):
@@ -309,9 +318,5 @@ def test_answers_take_the_half_duplex_wire_time(attach):
             assert read.fastSyncRead() == OK
             elapsed = time.monotonic() - t0
         wire = (bus.bytes_in + bus.bytes_out - bytes_before) * 10 / baud
-        assert wire > 0.05
-        assert wire <= elapsed <= wire + 0.015, (wire, elapsed)
-    finally:
-        port.closePort()
-        if server is not None:
-            server.stop()
+    assert wire > 0.05
+    assert wire <= elapsed <= wire + 0.015, (wire, elapsed)
