@@ -10,6 +10,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pinocchio as pin
 
+from robotd.cli_common import choreography_for, need_mujoco
 from robotd.errors import UserError
 from robotd.geometry import convex_hull, polygon_area
 from robotd.model.robot import Robot, load_robot, sole_corners
@@ -104,26 +105,12 @@ def cmd_config_reference(args: argparse.Namespace) -> int:
     return 0
 
 
-def _choreography(robot: Robot, path: str | None):
-    from pathlib import Path
-
-    from robotd.choreography import Choreography, load_choreography
-
-    if path is None and robot.config.choreography is not None:
-        path = str((robot.path.parent / robot.config.choreography).resolve())
-    if path is None:
-        return Choreography("stand", 5.0, [])
-    if not Path(path).is_file():
-        raise UserError(f"{path}: file not found")
-    return load_choreography(path, robot)
-
-
 def cmd_generate(args: argparse.Namespace) -> int:
     from robotd.generate import generate
     from robotd.solver import SolverParams
 
     robot = load_robot(args.config)
-    choreo = _choreography(robot, args.choreography)
+    choreo = choreography_for(robot, args.choreography)
     _check_rate_duration(args)
     params = SolverParams.from_robot(robot, args.rate, consistency=not args.no_consistency)
     rec = generate(robot, choreo, params, args.duration)
@@ -180,19 +167,12 @@ def cmd_scan(args: argparse.Namespace) -> int:
     return 0
 
 
-def _need_mujoco() -> None:
-    try:
-        import mujoco  # noqa: F401
-    except ImportError:
-        raise UserError("the simulation needs MuJoCo: pip install 'robotd[sim]'") from None
-
-
 def cmd_simulate(args: argparse.Namespace) -> int:
-    _need_mujoco()
+    need_mujoco()
     from robotd.simulate import simulate, summary
 
     robot = load_robot(args.config)
-    choreo = _choreography(robot, args.choreography)
+    choreo = choreography_for(robot, args.choreography)
     _check_rate_duration(args)
     rec = simulate(robot, choreo, consistency=not args.no_consistency, rate_hz=args.rate,
                    duration=args.duration, mjcf=args.mjcf)
@@ -221,47 +201,10 @@ def _check_rate_duration(args: argparse.Namespace) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    import signal
+    from robotd.daemon.run import run
 
-    from robotd.bus.dynamixel import DynamixelBus
-    from robotd.daemon import Daemon
-    from robotd.daemon.logs import setup
-    from robotd.daemon.server import ControlServer
-
-    setup()
-    import faulthandler
-
-    faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID` prints every thread's stack
-    robot = load_robot(args.config)
-    choreo = _choreography(robot, args.choreography)
-    b = robot.config.bus
     _check_rate_duration(args)
-    if args.sim:
-        if args.port:
-            raise UserError("--port: not with --sim (the simulated robot has no port)")
-        _need_mujoco()
-        from robotd.bus.sim import SimBus
-
-        bus = SimBus(robot)
-    else:
-        bus = DynamixelBus(robot.joints, args.port or b.port, b.baudrate, b.protocol,
-                           b.return_delay, b.latency_timer)
-    daemon = Daemon(robot, bus, choreo, args.rate, args.duration)
-    server = ControlServer(daemon, args.socket or robot.config.control.socket)
-    server.start()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: daemon.request_stop())
-    import logging
-
-    log = logging.getLogger("robotd")
-    where = (f"the simulated robot ({bus.world.source})" if args.sim else
-             f"{args.port or b.port} at {b.baudrate} bit/s")
-    log.info("robotd %s: %s, %d servos on %s, socket %s", __import__("robotd").__version__,
-             robot.name, len(bus.joints), where, server.path)
-    try:
-        return daemon.run()
-    finally:
-        server.stop()
+    return run(args)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -30,6 +30,7 @@ from robotd.daemon.notify import Notifier
 from robotd.daemon.stats import LoopStats
 from robotd.errors import UserError
 from robotd.generate import Recorder
+from robotd.limits import LIMITS
 from robotd.model.robot import Robot
 from robotd.motion import Motion
 from robotd.solver import SolverParams, Trajectory
@@ -41,12 +42,21 @@ REOPEN_EVERY = 1.0  # s between attempts to reopen a vanished bus
 
 @dataclass
 class Command:
-    """A socket request handed to the loop; the loop fills `reply` and sets `done`."""
+    """A request handed to the loop. The loop calls `finish` once, from the loop thread, with the
+    reply; `on_done` (if any) must be cheap and never block (the socket server only queues the
+    reply and wakes its selector)."""
 
     name: str
     args: dict
+    on_done: Callable[[dict], None] | None = None
     done: threading.Event = field(default_factory=threading.Event)
     reply: dict | None = None
+
+    def finish(self, reply: dict) -> None:
+        self.reply = reply
+        self.done.set()
+        if self.on_done is not None:
+            self.on_done(reply)
 
 
 @dataclass
@@ -87,7 +97,7 @@ class Daemon:
         self.bus_open = False
         self.torque_on = False
         self.ramp: Ramp | None = None
-        self.commands: queue.Queue[Command] = queue.Queue()
+        self.commands: queue.Queue[Command] = queue.Queue(LIMITS.command_queue)
         self.stats = LoopStats(self.period)
         self.recorder: Recorder | None = None
         self.record_path: str | None = None
@@ -115,10 +125,23 @@ class Daemon:
     def request_stop(self) -> None:
         self._stop_requested.set()
 
+    def post(self, name: str, args: dict, on_done: Callable[[dict], None]) -> None:
+        """From any thread, never blocking: run a command at a tick boundary; `on_done(reply)`
+        is called once (from the loop thread, or at once when the queue is full)."""
+        cmd = Command(name, args, on_done)
+        try:
+            self.commands.put_nowait(cmd)
+        except queue.Full:
+            cmd.finish({"ok": False, "error": "busy: too many commands waiting for the loop "
+                                              "(try again)"})
+
     def submit(self, name: str, args: dict, timeout: float = 5.0) -> dict:
-        """From the socket thread: run a command at the next tick boundary."""
+        """Blocking form of `post` (tests, tools): the reply, or an error after `timeout`."""
         cmd = Command(name, args)
-        self.commands.put(cmd)
+        try:
+            self.commands.put_nowait(cmd)
+        except queue.Full:
+            return {"ok": False, "error": "busy: too many commands waiting for the loop"}
         if not cmd.done.wait(timeout):
             return {"ok": False, "error": "the loop did not answer in time"}
         return cmd.reply or {"ok": True}
@@ -442,24 +465,25 @@ class Daemon:
 
     # --- commands ---------------------------------------------------------------------------
     def _commands(self) -> None:
-        while True:
+        """Apply at most `commands_per_tick` waiting commands (the rest wait a tick)."""
+        for _ in range(LIMITS.commands_per_tick):
             try:
                 cmd = self.commands.get_nowait()
             except queue.Empty:
                 return
             try:
-                cmd.reply = getattr(self, f"_cmd_{cmd.name}")(**cmd.args) or {"ok": True}
+                reply = getattr(self, f"_cmd_{cmd.name}")(**cmd.args) or {"ok": True}
             except BusError as exc:
-                cmd.reply = {"ok": False, "error": " ".join(exc.lines)}
+                reply = {"ok": False, "error": " ".join(exc.lines)}
                 self._bus_error(exc)
             except UserError as exc:
-                cmd.reply = {"ok": False, "error": " ".join(exc.lines)}
+                reply = {"ok": False, "error": " ".join(exc.lines)}
             except (TypeError, ValueError, KeyError) as exc:
-                cmd.reply = {"ok": False, "error": f"{cmd.name}: {exc}"}
+                reply = {"ok": False, "error": f"{cmd.name}: {exc}"}
             except Exception as exc:  # noqa: BLE001 - a command never takes the loop down
                 log.exception("command %s failed", cmd.name)
-                cmd.reply = {"ok": False, "error": f"{cmd.name}: internal error: {exc}"}
-            cmd.done.set()
+                reply = {"ok": False, "error": f"{cmd.name}: internal error ({type(exc).__name__})"}
+            cmd.finish(reply)
 
     def _cmd_target(self, track: str, value: list, duration: float = 1.0) -> dict:
         if self.motion is None:
