@@ -172,6 +172,18 @@ class FaultSpec:
 
 
 @dataclass
+class FilesSpec:
+    choreographies: str = spec(
+        "/var/lib/robotd/choreographies",
+        doc="directory the socket's `load` may read from (relative paths resolve here; a path "
+            "outside it is refused)")
+    recordings: str = spec(
+        "/var/lib/robotd/recordings",
+        doc="directory the socket's `record start` writes into (relative paths resolve here; a "
+            "path outside it is refused)")
+
+
+@dataclass
 class ControlSpec:
     rate_hz: float = spec(200.0, unit="Hz", ge=1, le=2000, doc="control loop rate")
     read_every: int = spec(1, ge=1, le=1000, doc="read present positions every k ticks")
@@ -193,6 +205,8 @@ class ControlSpec:
     stop: StopSpec = spec(doc="stop behaviour", factory=StopSpec)
     fault: FaultSpec = spec(doc="fault handling", factory=FaultSpec)
     socket: str = spec("/run/robotd/robotd.sock", doc="control socket path (robotctl)")
+    files: FilesSpec = spec(doc="where files read or written on a client's behalf may be",
+                            factory=FilesSpec)
 
 
 @dataclass
