@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import stat
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -13,7 +16,9 @@ import pinocchio as pin
 from robotd.cli_common import choreography_for, need_mujoco
 from robotd.errors import UserError
 from robotd.geometry import convex_hull, polygon_area
+from robotd.limits import LIMITS
 from robotd.model.robot import Robot, load_robot, sole_corners
+from robotd.yamlio import file_problem
 
 
 def robot_summary(robot: Robot) -> dict:
@@ -105,13 +110,77 @@ def cmd_config_reference(args: argparse.Namespace) -> int:
     return 0
 
 
+def _writable_dir_problem(directory: Path) -> str | None:
+    if not directory.exists():
+        return "directory does not exist"
+    if not directory.is_dir():
+        return "not a directory"
+    if not os.access(directory, os.W_OK | os.X_OK):
+        return "directory not writable"
+    return None
+
+
+def check_output_file(option: str, path: str, suffix: str = "") -> None:
+    """Before any work: `path` (with `suffix` appended when missing, as numpy does) can be
+    written: its directory exists and is writable, and it is not a directory nor a FIFO/device."""
+    target = Path(path if not suffix or path.endswith(suffix) else path + suffix)
+    try:
+        st = os.stat(target)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise UserError(f"{option}: cannot write {target} ({os.strerror(exc.errno or 0)})"
+                        ) from None
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        kind = "a directory" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise UserError(f"{option}: cannot write (got {target}: {kind}, expected a new or "
+                        "regular file)")
+    problem = _writable_dir_problem(target.parent)
+    if problem is not None:
+        raise UserError(f"{option}: {problem} (got {target.parent}, expected an existing "
+                        f"writable directory for {target.name})")
+
+
+def check_output_dir(option: str, path: str) -> None:
+    """Before any work: `path` is a writable directory, or can be made in one."""
+    directory = Path(path)
+    while not directory.exists() and directory != directory.parent:
+        directory = directory.parent  # plot makes the missing levels
+    problem = _writable_dir_problem(directory)
+    if problem is not None:
+        raise UserError(f"{option}: {problem} (got {directory}, expected a writable directory)")
+
+
+def limits_table() -> str:
+    """The README's "Limits" table (Markdown): every limit, its value and what it bounds (the
+    comment beside it in robotd/limits.py)."""
+    import inspect
+    import re
+
+    from robotd import limits
+
+    meaning = dict(re.findall(r"^\s+(\w+): \w+ = [^#\n]+#\s*(.+)$",
+                              inspect.getsource(limits.Limits), re.M))
+    rows = ["| limit | value | bounds |", "|---|---|---|"]
+    for name, value in limits.reference():
+        shown = f"{int(value):_}" if value.isdigit() else value
+        rows.append(f"| `{name}` | {shown} | {meaning.get(name, '').replace('|', '/')} |")
+    return "\n".join(rows)
+
+
+def cmd_limits(args: argparse.Namespace) -> int:
+    print(limits_table())
+    return 0
+
+
 def cmd_generate(args: argparse.Namespace) -> int:
+    check_output_file("-o", args.output, ".npz")
+    _check_rate_duration(args)
+    robot = load_robot(args.config)
+    choreo = choreography_for(robot, args.choreography)
     from robotd.generate import generate
     from robotd.solver import SolverParams
 
-    robot = load_robot(args.config)
-    choreo = choreography_for(robot, args.choreography)
-    _check_rate_duration(args)
     params = SolverParams.from_robot(robot, args.rate, consistency=not args.no_consistency)
     rec = generate(robot, choreo, params, args.duration)
     rec.save(args.output)
@@ -130,6 +199,10 @@ def cmd_generate(args: argparse.Namespace) -> int:
 def cmd_plot(args: argparse.Namespace) -> int:
     from robotd.plot import plot_recording
 
+    problem = file_problem(Path(args.recording), sys.maxsize, "")
+    if problem is not None:
+        raise UserError(problem.line(Path(args.recording)))
+    check_output_dir("-o", args.output)
     for path in plot_recording(args.recording, args.output):
         print(path)
     return 0
@@ -171,9 +244,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     need_mujoco()
     from robotd.simulate import simulate, summary
 
+    check_output_file("-o", args.output, ".npz")
+    _check_rate_duration(args)
+    if args.mjcf is not None:
+        problem = file_problem(Path(args.mjcf), LIMITS.mjcf_bytes, "mjcf_bytes")
+        if problem is not None:
+            raise UserError(f"--mjcf: {problem.line(Path(args.mjcf))}")
     robot = load_robot(args.config)
     choreo = choreography_for(robot, args.choreography)
-    _check_rate_duration(args)
     rec = simulate(robot, choreo, consistency=not args.no_consistency, rate_hz=args.rate,
                    duration=args.duration, mjcf=args.mjcf)
     rec.save(args.output)
@@ -223,6 +301,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, help="loop rate in Hz (default: control.rate_hz)")
     p.add_argument("--sim", action="store_true",
                    help="drive the MuJoCo simulation of the robot in real time instead of servos")
+    p.add_argument("--choreography-dir",
+                   help="directory the socket's `load` reads from (default: the config's "
+                        "control.files.choreographies)")
+    p.add_argument("--recording-dir",
+                   help="directory `record start` writes into, created if missing (default: the "
+                        "config's control.files.recordings)")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("simulate", help="run a choreography through the daemon loop against the "
                                         "physics simulation, faster than real time, into an NPZ")
@@ -255,12 +339,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", required=True, help="robot YAML file (servo ids and models)")
     p.add_argument("--trace", help="JSONL of every instruction received and register change")
     p.add_argument("--link", help="also keep a symlink at this path to the current pty")
-    p.add_argument("--silent", action="append", default=[], metavar="ID:START[:DUR]",
-                   help="servo ID stops answering at START s for DUR s (default: for good)")
-    p.add_argument("--overload", action="append", default=[], metavar="ID:T",
-                   help="overload shutdown of servo ID at T s")
-    p.add_argument("--vanish", action="append", default=[], metavar="START:DUR",
-                   help="the whole bus disappears (pty closed) at START s for DUR s")
+    p.add_argument("--silent", action="append", default=[], metavar="ID:[+]START[:DUR]",
+                   help="servo ID stops answering at START s for DUR s (default: for good); "
+                        "+START counts from the first torque-on")
+    p.add_argument("--overload", action="append", default=[], metavar="ID:[+]T",
+                   help="overload shutdown of servo ID at T s (+T: from the first torque-on)")
+    p.add_argument("--vanish", action="append", default=[], metavar="[+]START:DUR",
+                   help="the whole bus disappears (pty closed) at START s for DUR s (+START: "
+                        "from the first torque-on)")
     p.add_argument("--corrupt", type=float, default=0.0, help="fraction of reply bytes flipped")
     p.add_argument("--delay", type=float, default=0.0, help="extra reply delay [s]")
     p.add_argument("--seed", type=int, default=0, help="seed of the corruption")
@@ -274,6 +360,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_scan)
     p = sub.add_parser("config-reference", help="print the config reference (Markdown)")
     p.set_defaults(func=cmd_config_reference)
+    p = sub.add_parser("limits", help="print every size and time limit (Markdown)")
+    p.set_defaults(func=cmd_limits)
     return parser
 
 

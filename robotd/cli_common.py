@@ -2,22 +2,25 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+from typing import TYPE_CHECKING
 
-from robotd.choreography import Choreography, load_choreography
 from robotd.errors import UserError
-from robotd.model.robot import Robot
+
+if TYPE_CHECKING:
+    from robotd.choreography import Choreography
+    from robotd.model.robot import Robot
 
 
 def choreography_for(robot: Robot, path: str | None) -> Choreography:
-    """The choreography a command runs: PATH, else the config's `choreography`, else standing."""
+    """The choreography a command runs: PATH, else the config's `choreography`, else standing.
+    (Imported here: `robotd check` needs no solver, and its start-up is most of its time.)"""
+    from robotd.choreography import Choreography, load_choreography
+
     if path is None and robot.config.choreography is not None:
         path = str((robot.path.parent / robot.config.choreography).resolve())
     if path is None:
         return Choreography("stand", 5.0, [])
-    if not Path(path).is_file():
-        raise UserError(f"{path}: file not found")
-    return load_choreography(path, robot)
+    return load_choreography(path, robot)  # a missing or special file: a one-line ConfigError
 
 
 def need_mujoco() -> None:

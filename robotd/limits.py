@@ -13,32 +13,52 @@ from dataclasses import dataclass, fields
 
 @dataclass(frozen=True)
 class Limits:
-    # --- files (configs, choreographies, URDF) -------------------------------------------------
-    yaml_bytes: int = 4 * 1024 * 1024  # a YAML file (config or choreography)
-    yaml_nodes: int = 200_000  # YAML nodes after aliases are expanded (alias bombs)
-    yaml_depth: int = 64  # nesting depth of YAML collections
-    urdf_bytes: int = 32 * 1024 * 1024  # a URDF file
-    urdf_links: int = 1_000  # links in a URDF or an inline tree
-    number_digits: int = 100  # digits in one integer literal
+    # --- files (configs, choreographies, URDF, MJCF) --------------------------------------------
+    yaml_bytes: int = 2 * 1024 * 1024  # a config or choreography file (the largest shipped: 12 kB)
+    yaml_nodes: int = 100_000  # YAML nodes, aliases expanded (alias bombs; ~5 µs each to load)
+    yaml_depth: int = 64  # nesting depth of YAML lists and mappings (configs use 6)
+    number_digits: int = 100  # digits in one number literal (Python's int() refuses 4300)
+    urdf_bytes: int = 4 * 1024 * 1024  # a URDF file (OP3's: 32 kB; meshes are separate files)
+    urdf_links: int = 1_000  # links (and joints) of a URDF, or links of an inline `model.links`
+    mjcf_bytes: int = 4 * 1024 * 1024  # the MJCF file `sim.mjcf` names (OP3's: 12 kB)
+    problems_shown: int = 20  # problem lines printed for one file (the rest are counted)
     # --- choreography --------------------------------------------------------------------------
-    keyframes_per_track: int = 10_000
-    keyframes_total: int = 50_000
-    tracks: int = 64
-    contact_events: int = 1_000
-    choreography_seconds: float = 3_600.0  # a keyframe's, an event's or the hold's time
+    keyframes_per_track: int = 10_000  # keyframes of one track (30 per second for 5 minutes)
+    keyframes_total: int = 10_000  # keyframes of all tracks of one choreography together
+    tracks: int = 64  # tracks of one choreography (each adds rows to every solver tick)
+    contact_events: int = 1_000  # entries of one choreography's contact schedule
+    choreography_seconds: float = 3_600.0  # keyframe/event times, hold, duration and total length
     # --- control socket ------------------------------------------------------------------------
     request_bytes: int = 64 * 1024  # one request line
-    json_depth: int = 16  # nesting depth of one request
-    connections: int = 32  # open client connections at once
+    json_depth: int = 16  # nesting depth of one request (checked before it is parsed)
+    request_list_items: int = 64  # numbers in one list argument (a target's value)
+    connections: int = 256  # open client connections at once (one more gets an error line)
+    listen_backlog: int = 128  # connections the kernel queues before the server accepts them
     idle_seconds: float = 300.0  # a connection that sends nothing for this long is closed
-    partial_line_seconds: float = 5.0  # an unfinished request line older than this is dropped
+    partial_line_seconds: float = 5.0  # an unfinished request line older than this: closed
     requests_per_second: float = 200.0  # per connection (more are read later, never dropped)
-    reply_backlog_bytes: int = 1024 * 1024  # replies a client has not read: above, it is closed
+    request_burst: int = 20  # requests a connection may send at once before that rate applies
+    reply_backlog_bytes: int = 256 * 1024  # replies a client has not read: above, it is closed
+    reply_seconds: float = 10.0  # a command the loop has not answered by then gets an error
+    status_stale_seconds: float = 1.0  # status snapshot older than this: "stalled" (loop stuck)
+    accept_backoff_seconds: float = 0.1  # accepting paused this long when out of descriptors
+    client_error_log_seconds: float = 10.0  # at most one log line of client errors per interval
+    socket_tick_seconds: float = 0.05  # how often the socket's timeouts and rates are checked
     command_queue: int = 64  # commands waiting for the loop (more: "busy")
     commands_per_tick: int = 8  # commands the loop applies in one tick
+    # --- targets (the socket's `target`, `Motion.set_target`) ----------------------------------
+    target_seconds: float = 600.0  # a live target's duration, in (0, this]
+    target_robot_sizes: float = 5.0  # a position target within this many robot sizes (the
+    # larger of the CoM height and the frames' extent at the start pose) of where its track is
+    target_angle: float = 3.141592653589793  # rad: each orientation component within ±this
     # --- recordings ----------------------------------------------------------------------------
     recording_seconds: float = 3_600.0  # one recording; longer ones stop by themselves
     recording_chunk_ticks: int = 1_000  # ticks held in memory before a chunk goes to disk
+    recording_chunks_waiting: int = 8  # full chunks waiting for the disk (more: recording fails)
+    save_seconds: float = 120.0  # finishing a recording's .npz at exit, after the stop
+    # --- loads beside the loop -----------------------------------------------------------------
+    load_seconds: float = 60.0  # parsing + validating one socket `load` (in a child process)
+    load_memory_bytes: int = 1024 * 1024 * 1024  # address space the loading child may add
 
 
 LIMITS = Limits()

@@ -3,6 +3,8 @@ solver and the integrator. `robotd generate` runs it offline; the daemon runs th
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,6 +12,8 @@ import pinocchio as pin
 
 from robotd.choreography import Choreography
 from robotd.compliance import Compliance
+from robotd.errors import UserError
+from robotd.limits import LIMITS
 from robotd.model.robot import Robot
 from robotd.solver import Solution, SolverParams, State, Trajectory, Workspace, integrate, solve
 from robotd.solver.kinematics import Kinematics
@@ -19,6 +23,7 @@ from robotd.solver.tracks import (
     ContactTrack,
     FrameOrientationTrack,
     FramePoseTrack,
+    FramePositionTrack,
     Gains,
     PostureTrack,
     Track,
@@ -34,6 +39,57 @@ class Tick:
     clamped: np.ndarray  # joints the clamp acted on
     torque: np.ndarray  # planned joint torques (joint order, N·m)
     goal: np.ndarray  # what the servos are sent: q + the servos' lead, clamped (joint order)
+
+
+@dataclass(frozen=True)
+class TargetChange:
+    """A live target accepted by `Motion.set_target`: the track goes from `start` (where its
+    target was at time `t`) to `to` in `duration` s, in the track's own coordinates."""
+
+    track: str
+    start: list[float]
+    to: list[float]
+    t: float  # s, choreography time the change starts at
+    duration: float  # s
+
+    def reply(self) -> dict:
+        """The control socket's reply."""
+        return {"ok": True, "track": self.track, "from": self.start, "to": self.to,
+                "t": round(self.t, 4), "duration": self.duration}
+
+
+def robot_size(robot: Robot) -> float:
+    """A length the robot is measured by (m): the larger of its CoM height and the extent of its
+    frames (the diagonal of their bounding box) at the start pose."""
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.q0)
+    pts = np.array([f.translation for f in data.oMf])
+    extent = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) if len(pts) else 0.0
+    com = pin.centerOfMass(robot.model, data, robot.q0)
+    return max(extent, float(com[2]), 1e-3)
+
+
+def _number(x: object) -> float | None:
+    """x as a float when it is a real number (not a bool), else None."""
+    if isinstance(x, bool) or not isinstance(x, int | float | np.integer | np.floating):
+        return None
+    try:
+        return float(x)
+    except OverflowError:  # an integer too large for a float
+        return math.inf
+
+
+def _units(tr: Track) -> str:
+    """What a track's values are, for messages."""
+    if isinstance(tr, FramePoseTrack):
+        return "[x, y, z, rx, ry, rz] (m, rad)"
+    if isinstance(tr, FrameOrientationTrack):
+        return "[rx, ry, rz] (rad)"
+    if isinstance(tr, PostureTrack):
+        return "(rad, one per joint)"
+    if isinstance(tr, ComTrack | FramePositionTrack):
+        return "[x, y] (m)" if tr.trajectory.dim == 2 else "[x, y, z] (m)"
+    return ""
 
 
 def _base_frame(robot: Robot) -> int:
@@ -97,6 +153,8 @@ def default_tracks(robot: Robot, tracks: list[Track]) -> list[Track]:
         out.append(PostureTrack("posture", [i for i, _ in ws_idx], [i for _, i in ws_idx],
                                 robot.model.nv, priority="posture",
                                 weight=c.balance.posture_weight, gains=posture_gains))
+    for track in out:
+        track.balance = True  # the solver's fallback scales these back only last
     return out
 
 
@@ -139,6 +197,7 @@ class Motion:
             self.compliance.settle(tau, self.v[self.ws.idx_v], a0[self.ws.idx_v])
         self.goal = self._goal(self.q)
         self._paused: list[tuple[Track, Trajectory]] | None = None
+        self._size = robot_size(robot)  # m, what `set_target` measures position targets by
 
     @property
     def paused(self) -> bool:
@@ -159,6 +218,110 @@ class Motion:
             for tr, trajectory in self._paused:
                 tr.set_trajectory(trajectory)
             self._paused = None
+
+    def set_target(self, track: str, value: Sequence[float], duration: float) -> TargetChange:
+        """Move a track's target from where it is now to `value` over `duration` s (minimum-jerk,
+        then held), in the track's own coordinates (offsets from the start when its values are
+        relative). Refused with one line (UserError): an unknown track, a wrong count, a value
+        that is not a finite number or is absurd for the track (`_check_target`), a duration
+        outside (0, `LIMITS.target_seconds`], a paused choreography. Accepted targets the body
+        cannot reach are fine: the solver makes the track give way (`Solution.gave_way`)."""
+        names = [t.name for t in self.tracks]
+        if track not in names:
+            raise UserError(f"target: no track {track!r} (tracks: {', '.join(names)})")
+        if self.paused:
+            raise UserError("target: the choreography is paused: resume it first")
+        tr = self.track(track)
+        dim = tr.trajectory.dim
+        if isinstance(value, str | bytes) or not isinstance(value, Sequence | np.ndarray):
+            raise UserError(f"target: track {track!r} takes a list of {dim} numbers "
+                            f"(got {value!r:.60})")
+        if len(value) != dim:
+            raise UserError(f"target: track {track!r} takes {dim} numbers {_units(tr)}, "
+                            f"got {len(value)}")
+        numbers = [_number(x) for x in value]
+        for k, x in enumerate(numbers):
+            if x is None or not math.isfinite(x):
+                raise UserError(f"target: {track}[{k}] = {value[k]!r:.40} is not a finite number")
+        d = _number(duration)
+        if d is None or not (math.isfinite(d) and 0 < d <= LIMITS.target_seconds):
+            raise UserError(f"target: duration = {duration!r:.40} s; allowed: more than 0 and "
+                            f"at most {LIMITS.target_seconds:g} s")
+        t = self.t
+        now = np.array(tr.trajectory.sample(t).value, dtype=float)
+        to = np.array(numbers)
+        self._check_target(tr, now, to)
+        tr.set_trajectory(Trajectory(np.array([t, t + d]), np.vstack([now, to])))
+        return TargetChange(track, now.tolist(), to.tolist(), t, d)
+
+    def _check_target(self, tr: Track, now: np.ndarray, to: np.ndarray) -> None:
+        """Physical sense per kind: positions (frames, the CoM) within `target_robot_sizes`
+        robot sizes of where the target is now; orientation components within ±`target_angle`;
+        posture angles inside their joints' configured ranges (absolute: origin + offset)."""
+        name = tr.name
+        reach = LIMITS.target_robot_sizes * self._size
+        angle = LIMITS.target_angle
+        if isinstance(tr, PostureTrack):
+            absolute = to + (tr.origin if tr.relative and tr.origin is not None else 0.0)
+            by_q = {j.idx_q: j for j in self.robot.joints}
+            for k, iq in enumerate(tr.idx_q.tolist()):
+                j = by_q[iq]
+                if not j.lower - 1e-9 <= absolute[k] <= j.upper + 1e-9:
+                    raise UserError(f"target: {name}[{k}] puts {j.name} at {absolute[k]:.4g} rad;"
+                                    f" allowed: its range [{j.lower:g}, {j.upper:g}] rad")
+            return
+        if isinstance(tr, FrameOrientationTrack):
+            kinds = ["angle"] * 3
+        elif isinstance(tr, FramePoseTrack):
+            kinds = ["position"] * 3 + ["angle"] * 3
+        else:  # FramePositionTrack, ComTrack (3D or horizontal), and any other vector track
+            kinds = ["position"] * tr.trajectory.dim
+        pos = [k for k, kind in enumerate(kinds) if kind == "position"]
+        if pos:
+            dist = math.hypot(*(to[pos] - now[pos]).tolist())  # (no overflow on the way)
+            if dist > reach:
+                raise UserError(f"target: {name} = {to.tolist()} is {dist:.4g} m from where its "
+                                f"target is now; allowed: within {reach:.3g} m "
+                                f"({LIMITS.target_robot_sizes:g} robot sizes)")
+        for k, kind in enumerate(kinds):
+            if kind == "angle" and abs(to[k]) > angle:
+                raise UserError(f"target: {name}[{k}] = {to[k]:.4g} rad; allowed: within "
+                                f"±{angle:.4g} rad")
+
+    def rebase(self, other: Motion) -> None:
+        """Take over from `other`, the motion this one replaces (this one built from an older
+        state, not stepped yet): its q, v, servo lead and joint-range warm start; the relative
+        targets' origins and the contacts' anchors are taken where the body is now, so the first
+        tick continues from there. Bounded work: one kinematics update, one bind per track and
+        contact."""
+        self.q = other.q.copy()
+        self.v = other.v.copy()
+        self.compliance.lead = other.compliance.lead.copy()
+        kin = self.ws.kin.update(self.q, self.v)
+        for track in self.tracks:
+            track.bind(kin)
+        contacts = {c.name: c for c in self.robot.contacts}
+        self.contacts = {name: ContactTrack.at_current_pose(contacts[name], kin,
+                                                            self._contact_gains)
+                         for name in self.contacts}
+        self._active = other._active
+        self.goal = self._goal(self.q)
+
+    def recover(self) -> None:
+        """Make the next ticks well-posed after the solver failed (the loop calls this before
+        resuming from a solver fault): the body at rest where it is (the plan's velocities
+        zeroed), every track's target held where its frame, CoM or joints are now, the contacts
+        anchored where the soles are, the joint-range warm start cleared and a pause forgotten.
+        The choreography's clock goes on; its remaining keyframes are dropped."""
+        self.v = np.zeros(self.robot.model.nv)
+        self._active = ()
+        self._paused = None
+        kin = self.ws.kin.update(self.q, self.v)
+        for tr in self.tracks:
+            tr.set_trajectory(Trajectory.constant(tr.value_now(kin)))
+        self.contacts = {name: ContactTrack.at_current_pose(c.contact, kin, self._contact_gains)
+                         for name, c in self.contacts.items()}
+        self._events = []
 
     def _torques(self, contacts: list[ContactTrack], a: np.ndarray) -> np.ndarray:
         key = tuple(map(id, contacts))

@@ -1,4 +1,10 @@
-"""`robotctl`: talk to a running robotd over its control socket."""
+"""`robotctl`: talk to a running robotd over its control socket.
+
+Its subcommands, their arguments and their help come from the daemon's command registry
+(`robotd.daemon.commands`). `--json` and `--socket` go before or after the subcommand. File paths
+are sent as typed: the daemon resolves relative ones in its configured directories.
+Exit status: 0 done, 1 the daemon refused (its error on stderr), 2 cannot reach it or usage.
+"""
 
 from __future__ import annotations
 
@@ -6,20 +12,39 @@ import argparse
 import json
 import socket
 import sys
+import time
+
+from robotd.daemon.commands import COMMANDS, Arg, RequestError, validate
 
 DEFAULT_SOCKET = "/run/robotd/robotd.sock"
+TIMEOUT = 15.0  # s: longer than the daemon's own reply timeout (LIMITS.reply_seconds)
+MARGIN = 5.0  # s: beyond a command's reply_seconds (the daemon answers by then, or says why)
 
 
-def request(path: str, payload: dict, timeout: float = 10.0) -> dict:
+def request(path: str, payload: dict, timeout: float = TIMEOUT) -> dict:
     """Send one request object, return the reply object."""
-    return request_raw(path, json.dumps(payload).encode() + b"\n", timeout)
+    return request_raw(path, json.dumps(payload, allow_nan=False).encode() + b"\n", timeout)
 
 
-def request_raw(path: str, line: bytes, timeout: float = 10.0) -> dict:
-    """Send raw bytes (one line), return the reply object."""
+def connect(s: socket.socket, path: str, timeout: float = TIMEOUT) -> None:
+    """Connect, waiting while the daemon's accept queue is full (a Unix socket with a timeout
+    says EAGAIN at once instead of waiting)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            s.connect(path)
+            return
+        except BlockingIOError:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{path}: the daemon is not accepting connections") from None
+            time.sleep(0.01)
+
+
+def request_raw(path: str, line: bytes, timeout: float = TIMEOUT) -> dict:
+    """Send raw bytes (one line), return the reply object (ConnectionError: no reply)."""
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
         s.settimeout(timeout)
-        s.connect(path)
+        connect(s, path, timeout)
         s.sendall(line)
         buf = b""
         while not buf.endswith(b"\n"):
@@ -27,11 +52,15 @@ def request_raw(path: str, line: bytes, timeout: float = 10.0) -> dict:
             if not chunk:
                 break
             buf += chunk
+    if not buf.endswith(b"\n"):
+        raise ConnectionError("the daemon closed the connection without a reply")
     return json.loads(buf)
 
 
 def _human_status(st: dict) -> str:
-    lines = [f"state      {st['state']}" + (f"  ({st['reason']})" if st.get("reason") else ""),
+    lines = [f"state      {st['state']}" + (f"  ({st['reason']})" if st.get("reason") else "")
+             + (f"  STALLED: the loop has published nothing for {st['age_ms'] / 1e3:.1f} s"
+                if st.get("stalled") else ""),
              f"loop       {st.get('rate_hz')} Hz of {st.get('target_rate_hz')}  jitter p50 "
              f"{st.get('jitter_p50_ms')} ms p99 {st.get('jitter_p99_ms')} ms  overruns "
              f"{st.get('overruns')}",
@@ -42,6 +71,9 @@ def _human_status(st: dict) -> str:
     if st.get("tracks"):
         lines.append("tracks     " + "  ".join(f"{k} {1e3 * v:.1f}" for k, v in
                                                st["tracks"].items()) + "  (mm / mrad)")
+    if st.get("gave_way"):
+        lines.append(f"giving way {', '.join(st['gave_way'])} (drive kept "
+                     f"{st.get('track_scale')}): the motion stays physically valid")
     lines.append("  id  joint              present  planned     goal  torque   temp  err")
     for s in st.get("servos", []):
         pres = "   -   " if s["present"] is None else f"{s['present']:+.4f}"
@@ -55,74 +87,105 @@ def _human_status(st: dict) -> str:
     return "\n".join(lines)
 
 
+_BOOL_WORDS = {True: "on", False: "off"}
+
+
+def _add_argument(parser: argparse.ArgumentParser, a: Arg) -> None:
+    """One registry argument as a robotctl argument (dest: the JSON key)."""
+    kw: dict = {"help": a.help + (f" (default {a.default:g})" if isinstance(a.default, float)
+                                  else "")}
+    if a.type == "boolean":
+        kw["choices"] = [_BOOL_WORDS[c] for c in (a.choices or (True, False))]
+    elif a.choices:
+        kw["choices"] = list(a.choices)
+    else:
+        kw["type"] = {"string": str, "number": float, "integer": int, "numbers": float}[a.type]
+    if a.type == "numbers":
+        kw["nargs"] = "+"
+    if a.option:
+        parser.add_argument(f"--{a.name}", dest=a.name, default=None,
+                            metavar=a.metavar or a.name.upper(), **kw)
+        return
+    if not a.required:
+        kw["nargs"] = "?"
+    if "choices" not in kw:
+        kw["metavar"] = a.metavar or a.name.upper()
+    parser.add_argument(a.name, **kw)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--socket", default=argparse.SUPPRESS,
+                        help=f"the daemon's control socket (default {DEFAULT_SOCKET})")
+    common.add_argument("--json", action="store_true", default=argparse.SUPPRESS,
+                        help="print the daemon's reply as one JSON line")
+    p = argparse.ArgumentParser(prog="robotctl", parents=[common],
+                                description=__doc__.splitlines()[0],
+                                epilog="exit status: 0 done, 1 the daemon refused, "
+                                       "2 cannot reach it or usage")
+    sub = p.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
+    for c in COMMANDS:
+        sp = sub.add_parser(c.name, help=c.help, description=c.help, parents=[common])
+        for a in c.args:
+            _add_argument(sp, a)
+    return p
+
+
+def payload_of(args: argparse.Namespace) -> dict:
+    """The request object of parsed arguments (the registry's JSON keys and types)."""
+    command = next(c for c in COMMANDS if c.name == args.cmd)
+    payload: dict = {"cmd": command.name}
+    for a in command.args:
+        value = getattr(args, a.name, None)
+        if value is None:
+            continue
+        if a.type == "boolean":
+            value = value == "on"
+        payload[a.name] = value
+    return payload
+
+
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="robotctl", description=__doc__)
-    p.add_argument("--socket", default=DEFAULT_SOCKET, help=f"default {DEFAULT_SOCKET}")
-    p.add_argument("--json", action="store_true", help="print the JSON reply")
-    sub = p.add_subparsers(dest="cmd", required=True)
-    sub.add_parser("status")
-    t = sub.add_parser("target", help="move a track's target live")
-    t.add_argument("track")
-    t.add_argument("values", nargs="+", type=float)
-    t.add_argument("--duration", type=float, default=1.0, help="s to get there (default 1)")
-    ld = sub.add_parser("load")
-    ld.add_argument("file")
-    for name in ("pause", "hold", "resume", "shutdown"):
-        sub.add_parser(name)
-    rb = sub.add_parser("reboot")
-    rb.add_argument("id", type=int)
-    tq = sub.add_parser("torque")
-    tq.add_argument("onoff", choices=["off"])
-    rc = sub.add_parser("record")
-    rc.add_argument("action", choices=["start", "stop"])
-    rc.add_argument("file", nargs="?")
+    p = build_parser()
     args = p.parse_args(argv)
-    payload: dict = {"cmd": args.cmd}
-    if args.cmd == "target":
-        payload.update(track=args.track, value=args.values, duration=args.duration)
-    elif args.cmd == "load":
-        import os
-
-        payload["file"] = os.path.abspath(args.file)
-    elif args.cmd == "reboot":
-        payload["id"] = args.id
-    elif args.cmd == "torque":
-        payload["on"] = False
-    elif args.cmd == "record":
-        if args.action == "start" and not args.file:
-            print("robotctl: record start needs a FILE", file=sys.stderr)
-            return 2
-        payload["action"] = args.action
-        if args.file:
-            import os
-
-            payload["file"] = os.path.abspath(args.file)
+    path = getattr(args, "socket", DEFAULT_SOCKET)
+    payload = payload_of(args)
     try:
-        reply = request(args.socket, payload)
+        validate(payload)  # the daemon checks it again; a usage error needs no daemon
+    except RequestError as exc:
+        p.error(" ".join(exc.lines))
+    timeout = next(c for c in COMMANDS if c.name == args.cmd).reply_seconds + MARGIN
+    try:
+        reply = request(path, payload, timeout)
     except FileNotFoundError:
-        print(f"robotctl: {args.socket}: no such socket (is robotd running?)", file=sys.stderr)
+        print(f"robotctl: {path}: no such socket (is robotd running?)", file=sys.stderr)
         return 2
     except ConnectionRefusedError:
-        print(f"robotctl: {args.socket}: nobody listening (robotd stopped?)", file=sys.stderr)
+        print(f"robotctl: {path}: nobody listening (robotd stopped?)", file=sys.stderr)
         return 2
     except PermissionError:
-        print(f"robotctl: {args.socket}: permission denied (join the robotd group)",
-              file=sys.stderr)
+        print(f"robotctl: {path}: permission denied (join the robotd group)", file=sys.stderr)
+        return 2
+    except TimeoutError:
+        print(f"robotctl: {path}: no reply within {timeout:g} s", file=sys.stderr)
         return 2
     except (OSError, ValueError) as exc:
-        print(f"robotctl: {args.socket}: {exc}", file=sys.stderr)
+        print(f"robotctl: {path}: {exc}", file=sys.stderr)
         return 2
-    if args.json:
-        try:
+    if not isinstance(reply, dict):
+        print(f"robotctl: {path}: not a robotd reply: {str(reply)[:60]}", file=sys.stderr)
+        return 2
+    try:
+        if getattr(args, "json", False):
             print(json.dumps(reply))
-        except BrokenPipeError:
-            return 0
-    elif not reply.get("ok"):
-        print(f"robotctl: {reply.get('error')}", file=sys.stderr)
-    elif args.cmd == "status":
-        print(_human_status(reply))
-    else:
-        print(" ".join(f"{k}={v}" for k, v in reply.items() if k != "ok") or "ok")
+        elif not reply.get("ok"):
+            print(f"robotctl: {reply.get('error')}", file=sys.stderr)
+        elif args.cmd == "status":
+            print(_human_status(reply))
+        else:
+            print(" ".join(f"{k}={v}" for k, v in reply.items() if k != "ok") or "ok")
+    except BrokenPipeError:  # `robotctl status | head`
+        sys.stderr.close()
     return 0 if reply.get("ok") else 1
 
 

@@ -17,7 +17,7 @@ import typing
 from dataclasses import MISSING
 from typing import Any, Literal, get_args, get_origin
 
-from robotd.yamlio import KeyPath, Source
+from robotd.yamlio import KeyPath, Kind, Source
 
 
 class _Invalid:
@@ -30,9 +30,12 @@ INVALID: Any = _Invalid()
 
 def spec(default: Any = MISSING, *, doc: str, unit: str = "", ge: float | None = None,
          gt: float | None = None, le: float | None = None, lt: float | None = None,
-         min_len: int | None = None, factory: Any = MISSING) -> Any:
-    """A dataclass field with its documentation and bounds (checked by `parse`)."""
-    meta = {"doc": doc, "unit": unit, "ge": ge, "gt": gt, "le": le, "lt": lt, "min_len": min_len}
+         min_len: int | None = None, max_len: int | None = None, max_len_name: str = "",
+         factory: Any = MISSING) -> Any:
+    """A dataclass field with its documentation and bounds (checked by `parse`). `max_len` bounds
+    a list's items or a mapping's entries (`max_len_name`: the limit in robotd.limits)."""
+    meta = {"doc": doc, "unit": unit, "ge": ge, "gt": gt, "le": le, "lt": lt, "min_len": min_len,
+            "max_len": max_len, "max_len_name": max_len_name}
     if factory is not MISSING:
         return dataclasses.field(default_factory=factory, metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -153,8 +156,10 @@ def parse_value(tp: Any, raw: Any, path: KeyPath, src: Source, meta: dict | None
         if meta.get("min_len") is not None and len(raw) < meta["min_len"]:
             src.problem(path, "too few items", raw, f"at least {meta['min_len']}")
             return INVALID
+        if _too_long(raw, path, src, meta):
+            return INVALID
         item_types = args if fixed else [args[0]] * len(raw)
-        elem_meta = {k: v for k, v in meta.items() if k != "min_len"}
+        elem_meta = {k: v for k, v in meta.items() if k not in ("min_len", "max_len")}
         out = [parse_value(t, r, path + (i,), src, elem_meta)
                for i, (t, r) in enumerate(zip(item_types, raw, strict=True))]
         if any(o is INVALID for o in out):
@@ -166,6 +171,9 @@ def parse_value(tp: Any, raw: Any, path: KeyPath, src: Source, meta: dict | None
         if not isinstance(raw, dict):
             src.problem(path, "wrong type", raw, describe(tp))
             return INVALID
+        if _too_long(raw, path, src, meta):
+            return INVALID
+        meta = {k: v for k, v in meta.items() if k != "max_len"}
         out = {}
         ok = True
         for key, value in raw.items():
@@ -180,6 +188,16 @@ def parse_value(tp: Any, raw: Any, path: KeyPath, src: Source, meta: dict | None
     if dataclasses.is_dataclass(tp):
         return parse(tp, raw, path, src)
     raise TypeError(f"schema type not supported: {tp!r}")
+
+
+def _too_long(raw: list | dict, path: KeyPath, src: Source, meta: dict) -> bool:
+    bound = meta.get("max_len")
+    if bound is None or len(raw) <= bound:
+        return False
+    what = "entries" if isinstance(raw, dict) else "items"
+    name = f": limits.{meta['max_len_name']}" if meta.get("max_len_name") else ""
+    src.problem(path, f"too many {what}", Kind(raw), f"at most {bound}{name}")
+    return True
 
 
 def _shape_matches(tp: Any, raw: Any) -> bool:
@@ -201,7 +219,9 @@ def parse(cls: type, raw: Any, path: KeyPath, src: Source) -> Any:
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):
-        src.problem(path, "wrong type", raw, "a mapping")
+        # the whole document not a mapping: a file that is not a config at all (/etc/passwd),
+        # described, not shown
+        src.problem(path, "wrong type", raw if path else Kind(raw), "a mapping")
         return INVALID
     fields = {f.name: f for f in dataclasses.fields(cls)}
     misspelt: set[str] = set()  # fields a typo stands for: no second line saying they are missing
@@ -212,7 +232,7 @@ def parse(cls: type, raw: Any, path: KeyPath, src: Source) -> Any:
                 difflib.get_close_matches(str(key), list(fields), n=1)
             hint = f"; did you mean {close[0]!r}?" if close else ""
             misspelt.update(close)
-            src.problem(path + (str(key),), "unknown key", key,
+            src.problem(path + (str(key),), "unknown key", key if src.echo else ...,
                         "one of " + ", ".join(fields) + hint)
     hints = _hints(cls)
     values: dict[str, Any] = {}
@@ -233,6 +253,25 @@ def parse(cls: type, raw: Any, path: KeyPath, src: Source) -> Any:
             values[name] = None
     obj = cls(**values)
     return obj
+
+
+def key_names(cls: type) -> frozenset[str]:
+    """Every key name of `cls` and the dataclasses inside it (what a key path may show of a file
+    that must not be echoed)."""
+    names: set[str] = set()
+    todo, seen = [cls], set()
+    while todo:
+        c = todo.pop()
+        if c in seen:
+            continue
+        seen.add(c)
+        hints = _hints(c)
+        for f in dataclasses.fields(c):
+            names.add(f.name)
+            inner = _inner_dataclass(hints[f.name])
+            if inner is not None:
+                todo.append(inner)
+    return frozenset(names)
 
 
 def reference(cls: type, prefix: str = "") -> list[tuple[str, str, str, str, str]]:

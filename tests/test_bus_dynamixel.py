@@ -1,5 +1,6 @@
 """robotd's Dynamixel backend against the mock: in-process, and over the pty of `robotd mockbus`
-in another process, exactly as on a real adapter."""
+in another process, exactly as on a real adapter. In-process the servos move on a clock the test
+sets; over the pty the waits are hang guards, never timings."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import pytest
 
 from robotd.bus.base import BusError, BusGone
 from robotd.bus.dynamixel import DynamixelBus
-from robotd.bus.mock import Faults, MockBus, MockPort, Window
+from robotd.bus.mock import Faults, MockBus, MockPort, SteppingClock, Window
 from robotd.model import load_robot
 from tests.conftest import CONFIGS, ROOT, one_link_arm, run_robotd
 
@@ -24,10 +25,22 @@ def op3():
     return load_robot(CONFIGS / "op3.yaml")
 
 
+class SetClock:
+    """The servos' time [s]: it moves only when the test moves it."""
+
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
 def in_process(robot, faults=None):
     mock = MockBus.from_table({j.id: j.servo for j in robot.joints},
-                              baudrate=robot.config.bus.baudrate, faults=faults or Faults())
-    bus = DynamixelBus(robot.joints, MockPort(mock), robot.config.bus.baudrate)
+                              baudrate=robot.config.bus.baudrate, faults=faults or Faults(),
+                              clock=SetClock())
+    bus = DynamixelBus(robot.joints, MockPort(mock, clock=SteppingClock()),
+                       robot.config.bus.baudrate, clock=mock.clock)
     bus.open()
     return mock, bus
 
@@ -48,8 +61,19 @@ def test_bring_up_and_read_write(op3):
     goals = np.array([(j.lower + j.upper) / 2 for j in bus.joints])
     bus.write_goals(goals)
     bus.torque(True)
-    time.sleep(0.4)
+    mock.clock.t += 0.4  # within the 0.5 s watchdog
+    bus.write_goals(goals)
+    mock.clock.t += 0.4
     assert np.abs(bus.read_present().positions - goals).max() < 0.003
+    # A speed limit (Profile Velocity) before the next move: never faster than it.
+    bus.set_profile_velocity(0.5)
+    assert s.get("profile_velocity") == 20
+    bus.write_goals(goals + np.where(np.arange(len(goals)) == knee, 0.2, 0.0))
+    mock.clock.t += 0.2
+    moved = bus.read_present().positions[knee] - goals[knee]
+    assert 0.09 < moved <= 0.5 * 0.2 + 1e-3
+    bus.set_profile_velocity(None)
+    assert s.get("profile_velocity") == 0
 
 
 def test_nothing_is_sent_while_servos_are_answering(op3):
@@ -91,7 +115,7 @@ def test_ping_names_missing_and_wrong_servos(op3, tmp_path):
     models[4] = servo_models()["XL430-W250"]
     del models[9]
     mock = MockBus.from_table(models, baudrate=2_000_000)
-    bus = DynamixelBus(op3.joints, MockPort(mock), 2_000_000)
+    bus = DynamixelBus(op3.joints, MockPort(mock, clock=SteppingClock()), 2_000_000)
     bus.open()
     with pytest.raises(BusError) as info:
         bus.ping_all()
@@ -137,7 +161,7 @@ def test_protocol_1_bus_reads_servo_by_servo(tmp_path):
                        "direction: -1}", extra="bus: {protocol: 1.0, baudrate: 1000000}")
     robot = load_robot(cfg)
     mock = MockBus.from_table({3: robot.joints[0].servo}, baudrate=1_000_000)
-    bus = DynamixelBus(robot.joints, MockPort(mock), 1_000_000, protocol=1.0)
+    bus = DynamixelBus(robot.joints, MockPort(mock, clock=SteppingClock()), 1_000_000, protocol=1.0)
     bus.open()
     assert bus.ping_all() == {3: 12}
     bus.configure()
@@ -147,30 +171,50 @@ def test_protocol_1_bus_reads_servo_by_servo(tmp_path):
     assert present.method == "per_servo" and present.complete
 
 
-@pytest.fixture
-def mockbus_process(tmp_path):
-    """`robotd mockbus` in another process; yields (path, trace file, process)."""
+PTY_LATENCY_MS = 50  # the "adapter" latency over the pty: packet timeouts far above a loaded
+# machine's scheduling delays (a real FTDI adapter at 1 ms has no process to wait for)
+
+
+def _mockbus(tmp_path, *args: str):
     trace = tmp_path / "trace.jsonl"
     link = tmp_path / "ttyDXL"
     proc = subprocess.Popen([sys.executable, "-m", "robotd", "mockbus", "--config",
                              str(CONFIGS / "op3.yaml"), "--trace", str(trace), "--link", str(link),
-                             "--vanish", "4.0:1.0"],
-                            stdout=subprocess.PIPE, text=True, cwd=ROOT)
+                             *args], stdout=subprocess.PIPE, text=True, cwd=ROOT)
     path = proc.stdout.readline().strip()
+    return path, trace, proc
+
+
+@pytest.fixture
+def mockbus_process(tmp_path):
+    """`robotd mockbus` in another process; yields (path, trace file, process)."""
+    path, trace, proc = _mockbus(tmp_path)
     yield path, trace, proc
     proc.terminate()
-    proc.wait(timeout=10)
+    proc.wait(timeout=60)
+
+
+@pytest.fixture
+def vanishing_mockbus(tmp_path):
+    """The same, its pty gone from 1 s after the first torque-on, for 1 s."""
+    path, trace, proc = _mockbus(tmp_path, "--vanish", "+1.0:1.0")
+    yield path, trace, proc
+    proc.terminate()
+    proc.wait(timeout=60)
 
 
 def test_plain_sdk_script_in_another_process_pings_20_servos(mockbus_process):
     path, trace, _ = mockbus_process
     script = (
         "import sys, dynamixel_sdk as s\n"
-        "p = s.PortHandler(sys.argv[1]); p.openPort(); p.setBaudRate(2000000)\n"
+        "class Patient(s.PortHandler):\n"  # an adapter whose replies may come late (a busy
+        "    def setPacketTimeout(self, n):\n"  # machine runs the mock's process late)
+        "        super().setPacketTimeout(n); self.packet_timeout += 2000\n"
+        "p = Patient(sys.argv[1]); p.openPort(); p.setBaudRate(2000000)\n"
         "h = s.PacketHandler(2.0)\n"
         "print(' '.join(str(h.ping(p, i)[0]) for i in range(1, 21)))\n")
     out = subprocess.run([sys.executable, "-c", script, path], capture_output=True, text=True,
-                         timeout=60)
+                         timeout=120)
     assert out.stdout.split() == ["1020"] * 20, out.stderr
     events = [json.loads(x) for x in trace.read_text().splitlines()]
     assert [e["id"] for e in events if e.get("inst") == "ping"] == list(range(1, 21))
@@ -178,7 +222,7 @@ def test_plain_sdk_script_in_another_process_pings_20_servos(mockbus_process):
 
 def test_over_the_pty_and_exclusive_open(op3, mockbus_process):
     path, trace, _ = mockbus_process
-    bus = DynamixelBus(op3.joints, path, 2_000_000)
+    bus = DynamixelBus(op3.joints, path, 2_000_000, latency_ms=PTY_LATENCY_MS)
     bus.open()
     try:
         assert len(bus.ping_all()) == 20
@@ -201,14 +245,15 @@ def test_over_the_pty_and_exclusive_open(op3, mockbus_process):
     assert sync and sorted(map(int, sync[-1]["values"])) == list(range(1, 21))
 
 
-def test_bus_vanishing_is_reported_and_it_comes_back(op3, mockbus_process):
-    path, _, proc = mockbus_process
-    bus = DynamixelBus(op3.joints, path, 2_000_000)
+def test_bus_vanishing_is_reported_and_it_comes_back(op3, vanishing_mockbus):
+    path, _, proc = vanishing_mockbus
+    bus = DynamixelBus(op3.joints, path, 2_000_000, latency_ms=PTY_LATENCY_MS)
     bus.open()
     bus.configure()  # Return Delay Time 0, as at every start-up
+    bus.torque(True)  # the vanishing counts from here
     t0 = time.monotonic()
     gone = None
-    while time.monotonic() - t0 < 8 and gone is None:
+    while time.monotonic() - t0 < 120 and gone is None:
         try:
             bus.read_present()
             time.sleep(0.05)
@@ -216,7 +261,7 @@ def test_bus_vanishing_is_reported_and_it_comes_back(op3, mockbus_process):
             gone = exc
     assert gone is not None, "the read should fail while the bus is gone"
     bus.close()
-    for _ in range(100):  # reopen every 0.1 s, as the daemon does every second
+    for _ in range(1200):  # reopen every 0.1 s, as the daemon does every second
         time.sleep(0.1)
         try:
             bus.open()

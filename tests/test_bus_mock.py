@@ -1,9 +1,11 @@
-"""The mock bus, spoken to only through the real dynamixel_sdk, in-process and over a pty."""
+"""The mock bus, spoken to only through the real dynamixel_sdk, in-process and over a pty.
+
+Nothing here reads the wall clock: the servos' motion runs on a clock the test sets, and the
+wire's timing is checked on the model both attachments use (`wire_schedule`), seen through the
+SDK on a stepping port clock. The wall-clock figures of the pty are in benchmarks/mock_wire.py."""
 
 from __future__ import annotations
 
-import contextlib
-import sys
 import time
 
 import dynamixel_sdk as sdk
@@ -11,7 +13,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from robotd.bus.mock import Faults, MockBus, MockPort, codec
+from robotd.bus.mock import Faults, MockBus, MockPort, SteppingClock, codec
+from robotd.bus.mock.bus import Reply, wire_schedule
 from robotd.bus.mock.pty import PtyServer
 from robotd.bus.servo_model import servo_models
 
@@ -20,19 +23,42 @@ OK = sdk.COMM_SUCCESS
 GOAL, PRESENT, TORQUE, MODE = 116, 132, 64, 11
 
 
+class SetClock:
+    """The servos' time [s]: it moves only when the test moves it."""
+
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class PatientPortHandler(sdk.PortHandler):
+    """The SDK's PortHandler with a packet timeout far above any scheduling delay: over the pty
+    the servos answer from a thread of this process, which a loaded machine may not run for tens
+    of milliseconds (the SDK's own timeout for a 20-servo read is 37 ms). These tests are about
+    what is answered, not when; an answer that never comes still times out."""
+
+    def setPacketTimeout(self, packet_length):  # noqa: N802 - the SDK's name
+        super().setPacketTimeout(packet_length)
+        self.packet_timeout += 2000.0  # ms
+
+
 @pytest.fixture(params=["in-process", "pty"])
 def chain(request):
     """20 XM430-W350, ids 1–20, 1 Mbit/s, as the SDK sees them: through the in-process port,
-    or through a pseudo-terminal opened with the SDK's own PortHandler like a USB adapter."""
-    bus = MockBus.from_table({i: XM for i in range(1, 21)}, baudrate=1_000_000)
+    or through a pseudo-terminal opened with the SDK's own PortHandler like a USB adapter. The
+    servos' motion runs on `bus.clock` (a SetClock)."""
+    bus = MockBus.from_table({i: XM for i in range(1, 21)}, baudrate=1_000_000,
+                             clock=SetClock())
     if request.param == "in-process":
-        port = MockPort(bus)
+        port = MockPort(bus, clock=SteppingClock())
         port.setBaudRate(1_000_000)
         yield bus, port, sdk.PacketHandler(2.0)
         return
     server = PtyServer(bus)
     path = server.start()
-    port = sdk.PortHandler(path)
+    port = PatientPortHandler(path)
     port.setBaudRate(1_000_000)
     try:
         yield bus, port, sdk.PacketHandler(2.0)
@@ -90,21 +116,63 @@ def test_read_write_and_access_rules(chain):
 
 
 def test_motion_follows_the_goal_only_with_torque(chain):
-    _, port, ph = chain
+    bus, port, ph = chain
     start = ph.read4ByteTxRx(port, 4, PRESENT)[0]
     ph.write4ByteTxRx(port, 4, GOAL, start + 400)
-    time.sleep(0.15)
+    bus.clock.t += 0.15
     assert ph.read4ByteTxRx(port, 4, PRESENT)[0] == start  # torque off: stays put
-    t_on = time.monotonic()
     ph.write1ByteTxRx(port, 4, TORQUE, 1)
-    time.sleep(0.02)
+    bus.clock.t += 0.02
     mid = ph.read4ByteTxRx(port, 4, PRESENT)[0]
-    elapsed = time.monotonic() - t_on
-    time.sleep(0.4)
+    bus.clock.t += 0.4
     end = ph.read4ByteTxRx(port, 4, PRESENT)[0]
     assert start < mid and abs(end - (start + 400)) <= 2
     speed = XM.max_speed * XM.ticks_per_rad  # ticks/s
-    assert mid - start <= speed * elapsed + 5  # never faster than the servo's speed
+    assert mid - start <= speed * 0.02 + 1  # never faster than the servo's speed
+
+
+@pytest.mark.parametrize("register", ["profile", "time_profile"])
+def test_profile_velocity_limits_the_speed(chain, register):
+    """Profile Velocity (0.229 rpm units) caps the speed toward the goal; with a time-based
+    profile (Drive Mode bit 2) it is the duration of the move [ms]."""
+    bus, port, ph = chain
+    start = ph.read4ByteTxRx(port, 4, PRESENT)[0]
+    if register == "time_profile":
+        assert ph.write1ByteTxRx(port, 4, 10, 0b100) == (OK, 0)
+        ph.write4ByteTxRx(port, 4, 112, 1000)  # the move takes 1 s
+        speed = 400.0  # ticks/s
+    else:
+        ph.write4ByteTxRx(port, 4, 112, 20)
+        speed = 20 * XM.speed_unit * XM.ticks_per_rad
+    ph.write1ByteTxRx(port, 4, TORQUE, 1)
+    ph.write4ByteTxRx(port, 4, GOAL, start + 400)
+    bus.clock.t += 0.25
+    quarter = ph.read4ByteTxRx(port, 4, PRESENT)[0]
+    assert abs((quarter - start) - speed * 0.25) <= 1.5, (quarter - start, speed)
+    bus.clock.t += 10.0
+    assert abs(ph.read4ByteTxRx(port, 4, PRESENT)[0] - (start + 400)) <= 1
+    ph.write4ByteTxRx(port, 4, 112, 0)  # 0: no limit, the servo's own speed
+    ph.write4ByteTxRx(port, 4, GOAL, start)
+    bus.clock.t += 0.05
+    back = ph.read4ByteTxRx(port, 4, PRESENT)[0]
+    assert (start + 400) - back > speed * 0.05 * 3
+
+
+def test_moving_speed_limits_a_protocol_1_servo():
+    ax = servo_models()["AX-12A"]
+    clock = SetClock()
+    bus = MockBus.from_table({1: ax}, baudrate=1_000_000, clock=clock)
+    port = MockPort(bus, clock=SteppingClock())
+    port.setBaudRate(1_000_000)
+    ph = sdk.PacketHandler(1.0)
+    start = ph.read2ByteTxRx(port, 1, 36)[0]
+    assert ph.write2ByteTxRx(port, 1, 32, 100) == (OK, 0)  # Moving Speed 100 × 0.111 rpm
+    ph.write1ByteTxRx(port, 1, 24, 1)
+    ph.write2ByteTxRx(port, 1, 30, start + 200)
+    clock.t += 0.5
+    moved = ph.read2ByteTxRx(port, 1, 36)[0] - start
+    speed = 100 * ax.speed_unit * ax.ticks_per_rad  # ticks/s
+    assert abs(moved - speed * 0.5) <= 1.5, (moved, speed * 0.5)
 
 
 def test_crc_error_changes_nothing(chain):
@@ -143,23 +211,30 @@ def test_sync_write_to_20_servos(chain):
         group.addParam(i, list((2000 + i).to_bytes(4, "little")))
     assert group.txPacket() == OK
     expected = [2000 + i for i in range(1, 21)]
-    for _ in range(100):  # over the pty the servos see it a moment later
+    deadline = time.monotonic() + 30  # over the pty the servos see it a moment later
+    while time.monotonic() < deadline:
         if [bus.servos[i].get("goal_position") for i in range(1, 21)] == expected:
             break
         time.sleep(0.01)
     assert [bus.servos[i].get("goal_position") for i in range(1, 21)] == expected
 
 
-def test_default_return_delay_makes_a_20_servo_sync_read_time_out(chain):
+def test_default_return_delay_makes_a_20_servo_sync_read_time_out():
     """What users trip over: 500 µs per reply × 20 servos outlasts the read's timeout (on an
-    adapter timed at its real 1 ms latency; the SDK's own 16 ms constant hides it, slowly)."""
-    _, port, ph = chain
-    if not isinstance(port, MockPort):
-        pytest.skip("the SDK's PortHandler times packets on its 16 ms latency constant")
+    adapter timed at its real 1 ms latency; the SDK's own 16 ms constant hides it, slowly).
+    On the stepping port clock, the same whatever the machine does."""
+    bus = MockBus.from_table({i: XM for i in range(1, 21)}, baudrate=1_000_000)
+    port = MockPort(bus, clock=SteppingClock())
+    port.setBaudRate(1_000_000)
+    ph = sdk.PacketHandler(2.0)
     group = sdk.GroupSyncRead(port, ph, PRESENT, 4)
     for i in range(1, 21):
         group.addParam(i)
     assert group.txRxPacket() != OK
+    port.clock.t += 0.1  # the late answers are over; the adapter's buffer is flushed
+    port.clearPort()
+    ph.write1ByteTxOnly(port, sdk.BROADCAST_ID, 9, 0)  # Return Delay Time 0, as robotd sets it
+    assert group.txRxPacket() == OK  # the same read, in time
 
 
 def test_bulk_write_and_reads(chain):
@@ -184,21 +259,10 @@ def test_sync_and_fast_sync_read_20_servos(chain):
     for i in range(1, 21):
         group.addParam(i)
     expected = [bus.servos[i].get("present_position") for i in range(1, 21)]
-    assert _once_more_on_timeout(port, group.txRxPacket) == OK
+    assert group.txRxPacket() == OK
     assert [group.getData(i, PRESENT, 4) for i in range(1, 21)] == expected
-    assert _once_more_on_timeout(port, group.fastSyncRead) == OK
+    assert group.fastSyncRead() == OK
     assert [group.getData(i, PRESENT, 4) for i in range(1, 21)] == expected
-
-
-def _once_more_on_timeout(port, transaction) -> int:
-    """Over the pty the answer comes from a server thread of this process, and the SDK's
-    timeout for a 20-servo read is fixed (37 ms): under the whole suite's load that thread was
-    once not scheduled in time (one failure in five runs of the suite, 2026-12-13). One retry
-    tells a late answer from a wrong or missing one, which fails both times."""
-    result = transaction()
-    if result == sdk.COMM_RX_TIMEOUT and not isinstance(port, MockPort):
-        result = transaction()
-    return result
 
 
 def test_reboot_clears_an_overload(chain):
@@ -215,53 +279,68 @@ def test_reboot_clears_an_overload(chain):
     assert ph.write1ByteTxRx(port, 6, TORQUE, 1) == (OK, 0)
 
 
-@pytest.mark.parametrize("attach", ["in-process", "pty"])
-def test_return_delay_time_shows_in_the_timing(attach):
-    """The Return Delay Time's 0.5 ms shows in a read's round trip. At 57.6 kbit/s the round
-    trip is ~5 ms of wire, under which the mock's own handling hides (at 1 Mbit/s a slow
-    handling outlasts the 0.3 ms of wire and absorbs part of the delay, as it is timed from the
-    instruction; see also `_prompt_gil`)."""
-    with _slow_chain(attach) as (_, port, ph):
-
-        def round_trip() -> float:
-            t0 = time.perf_counter()
-            for _ in range(10):
-                ph.read4ByteTxRx(port, 8, PRESENT)
-            return (time.perf_counter() - t0) / 10
-
-        with _prompt_gil():
-            slow = min(round_trip() for _ in range(3))  # factory default 250 × 2 µs (best of
-            ph.write1ByteTxRx(port, 8, 9, 0)  # three: a busy machine only ever adds time)
-            fast = min(round_trip() for _ in range(3))
-    assert slow - fast > 0.0004, (slow, fast)  # 0.5 ms
+def test_wire_schedule_is_the_half_duplex_line():
+    """The model both attachments time the line on: the instruction's bytes after whatever is
+    still on the line, each reply its Return Delay Time after the bytes before it, 10 bits a
+    byte."""
+    byte = 10 / 1_000_000
+    replies = [Reply(b"x" * 15, 0.0005), Reply(b"y" * 15, 0.0005)]
+    times, free = wire_schedule(1.0, 0.0, 14, replies, byte)
+    assert times == pytest.approx([1.0 + 14 * byte + 0.0005 + 15 * byte,
+                                   1.0 + 14 * byte + 2 * (0.0005 + 15 * byte)])
+    assert free == times[-1]
+    later, _ = wire_schedule(1.0, free, 14, replies[:1], byte)  # the line was still busy
+    assert later == pytest.approx([free + 14 * byte + 0.0005 + 15 * byte])
+    assert wire_schedule(5.0, free, 20, [], byte) == ([], pytest.approx(5.0 + 20 * byte))
 
 
-@contextlib.contextmanager
-def _slow_chain(attach: str, baud: int = 57_600):
-    """20 XM430-W350 at a slow baud rate, in-process or over a pty: (bus, port, handler)."""
+def test_return_delay_time_shows_in_the_timing():
+    """The Return Delay Time's 0.5 ms shows in a read's round trip, as the SDK sees it through
+    the port (on its stepping clock: the port's own time, not the machine's)."""
+    bus = MockBus.from_table({i: XM for i in range(1, 21)}, baudrate=57_600)
+    clock = SteppingClock()
+    port = MockPort(bus, clock=clock)
+    port.setBaudRate(57_600)
+    ph = sdk.PacketHandler(2.0)
+
+    def round_trip() -> float:
+        t0 = clock.t
+        assert ph.read4ByteTxRx(port, 8, PRESENT)[1] == OK
+        return clock.t - t0
+
+    slow = round_trip()  # factory default 250 × 2 µs
+    ph.write1ByteTxRx(port, 8, 9, 0)
+    fast = round_trip()
+    assert 0.0005 - 0.0001 < slow - fast < 0.0005 + 0.0001, (slow, fast)
+    wire = (14 + 15) * 10 / 57_600  # read instruction + status with 4 bytes
+    assert wire <= fast < wire + 0.0002
+
+
+def test_answers_take_the_half_duplex_wire_time():
+    """The bytes on the line take their time at the bus baud rate, one after the other: a Sync
+    Write of 20 goals and then a Fast Sync Read cost the robot the wire time of the write, the
+    read request and the answer together (~55 ms at 57.6 kbit/s), not the answer's alone."""
+    baud = 57_600
     bus = MockBus.from_table({i: XM for i in range(1, 21)}, baudrate=baud)
-    server = PtyServer(bus) if attach == "pty" else None
-    port = sdk.PortHandler(server.start()) if server is not None else MockPort(bus)
-    try:
-        port.setBaudRate(baud)
-        yield bus, port, sdk.PacketHandler(2.0)
-    finally:
-        port.closePort()
-        if server is not None:
-            server.stop()
-
-
-@contextlib.contextmanager
-def _prompt_gil():
-    """Timing over the pty: the servos answer from a thread of this process, which waits for
-    the GIL while the SDK polls the port, up to Python's 5 ms switch interval each time. A real
-    adapter has no GIL: switch sooner while timing."""
-    interval = sys.getswitchinterval()
-    sys.setswitchinterval(1e-4)
-    try:
-        yield
-    finally:
-        sys.setswitchinterval(interval)
+    clock = SteppingClock()
+    port = MockPort(bus, clock=clock)
+    port.setBaudRate(baud)
+    ph = sdk.PacketHandler(2.0)
+    write = sdk.GroupSyncWrite(port, ph, GOAL, 4)
+    read = sdk.GroupSyncRead(port, ph, PRESENT, 4)
+    for i in range(1, 21):
+        write.addParam(i, [0, 8, 0, 0])
+        read.addParam(i)
+    ph.write1ByteTxOnly(port, sdk.BROADCAST_ID, 9, 0)  # Return Delay Time 0
+    clock.t += 0.05  # the line is idle again
+    bytes_before = bus.bytes_in + bus.bytes_out
+    t0 = clock.t
+    assert write.txPacket() == OK
+    assert read.fastSyncRead() == OK
+    elapsed = clock.t - t0
+    wire = (bus.bytes_in + bus.bytes_out - bytes_before) * 10 / baud
+    assert wire > 0.05
+    assert wire <= elapsed <= wire + 0.001, (wire, elapsed)
 
 
 def test_wrong_baud_rate_gets_no_answer(chain):
@@ -272,7 +351,7 @@ def test_wrong_baud_rate_gets_no_answer(chain):
 
 def test_corrupted_bytes_are_detected():
     bus = MockBus.from_table({1: XM}, faults=Faults(corrupt_fraction=0.3), seed=3)
-    port = MockPort(bus)
+    port = MockPort(bus, clock=SteppingClock())
     port.setBaudRate(1_000_000)
     ph = sdk.PacketHandler(2.0)
     results = {ph.ping(port, 1)[1] for _ in range(20)}
@@ -282,7 +361,7 @@ def test_corrupted_bytes_are_detected():
 def test_protocol_1_servos():
     ax = servo_models()["AX-12A"]
     bus = MockBus.from_table({1: ax, 2: ax}, baudrate=1_000_000)
-    port = MockPort(bus)
+    port = MockPort(bus, clock=SteppingClock())
     port.setBaudRate(1_000_000)
     ph = sdk.PacketHandler(1.0)
     assert ph.ping(port, 1)[:2] == (12, OK)
@@ -294,29 +373,3 @@ def test_protocol_1_servos():
     assert group.txPacket() == OK
     assert [bus.servos[i].get("goal_position") for i in (1, 2)] == [0x220, 0x240]
     assert ph.write2ByteTxRx(port, 1, 30, 1500)[1] & 0x02  # out of 0–1023: angle limit error
-
-
-@pytest.mark.parametrize("attach", ["in-process", "pty"])
-def test_answers_take_the_half_duplex_wire_time(attach):
-    """The bytes on the line take their time at the bus baud rate, one after the other: a Sync
-    Write of 20 goals and then a Fast Sync Read cost the robot the wire time of the write, the
-    read request and the answer together (57.6 kbit/s makes it ~55 ms, far above the machine's
-    scheduling noise), not the answer's alone."""
-    baud = 57_600
-    with _slow_chain(attach, baud) as (bus, port, ph):
-        write = sdk.GroupSyncWrite(port, ph, GOAL, 4)
-        read = sdk.GroupSyncRead(port, ph, PRESENT, 4)
-        for i in range(1, 21):
-            write.addParam(i, [0, 8, 0, 0])
-            read.addParam(i)
-        ph.write1ByteTxOnly(port, sdk.BROADCAST_ID, 9, 0)  # Return Delay Time 0
-        time.sleep(0.05)
-        bytes_before = bus.bytes_in + bus.bytes_out
-        with _prompt_gil():
-            t0 = time.monotonic()
-            assert write.txPacket() == OK
-            assert read.fastSyncRead() == OK
-            elapsed = time.monotonic() - t0
-        wire = (bus.bytes_in + bus.bytes_out - bytes_before) * 10 / baud
-    assert wire > 0.05
-    assert wire <= elapsed <= wire + 0.015, (wire, elapsed)

@@ -13,7 +13,7 @@ import pinocchio as pin
 import pytest
 
 from robotd.bus.dynamixel import DynamixelBus
-from robotd.bus.mock import MockBus, MockPort
+from robotd.bus.mock import MockBus, MockPort, SteppingClock
 from robotd.bus.sim import SimBus, SimWorld, actuator_figures, build_mjcf
 from robotd.choreography import load_choreography
 from robotd.model import load_robot
@@ -31,7 +31,8 @@ def op3():
 def _dynamixel_on_mock(robot):
     mock = MockBus.from_table({j.id: j.servo for j in robot.joints},
                               baudrate=robot.config.bus.baudrate)
-    return DynamixelBus(robot.joints, MockPort(mock), robot.config.bus.baudrate)
+    return DynamixelBus(robot.joints, MockPort(mock, clock=SteppingClock()),
+                        robot.config.bus.baudrate)
 
 
 BACKENDS = {"dynamixel+mock": _dynamixel_on_mock, "sim": lambda robot: SimBus(robot),
@@ -69,7 +70,7 @@ def test_bus_contract(op3, backend):
         goals[head] += 0.2
         bus.write_goals(goals)
         bus.torque(True)
-        deadline = time.monotonic() + 3.0
+        deadline = time.monotonic() + 60.0  # a hang guard: the mock and the sim take < 1 s
         while time.monotonic() < deadline:
             bus.write_goals(goals)
             now = bus.read_present().positions
@@ -214,3 +215,37 @@ def test_run_sim_in_real_time(tmp_path):
     assert took > 2.0, "real time: two seconds of motion take two seconds"
     r = run_robotd("run", "--config", CONFIGS / "op3.yaml", "--sim", "--port", "/dev/ttyUSB0")
     assert r.returncode == 2 and "--port" in r.stderr
+
+
+def test_sim_bus_speed_limit_paces_the_goals(op3):
+    """The servos' own speed limit (Profile Velocity) in the simulation: for a 0.3 rad step of
+    the head the goal handed to the physics moves at the limit, and the joint follows it at
+    about that speed (a position servo catching up with a ramp overshoots it by ~20 %), where
+    without the limit it is far quicker."""
+    from robotd.daemon.clock import VirtualClock
+
+    def peak(limit):
+        clock = VirtualClock()
+        bus = SimBus(op3, clock=clock)
+        bus.open()
+        bus.configure(profile_velocity=limit)
+        goals = np.clip(bus.read_present().positions, [j.lower for j in op3.joints],
+                        [j.upper for j in op3.joints])
+        bus.write_goals(goals)
+        bus.torque(True)
+        head = [k for k, j in enumerate(op3.joints) if j.name == "head_pan"][0]
+        goals[head] += 0.3
+        track, profiled = [], []
+        for _ in range(400):
+            clock.t += 0.005
+            bus.write_goals(goals)
+            track.append(bus.read_present().positions[head])
+            profiled.append(bus._profiled[head])
+        assert abs(track[-1] - goals[head]) < 0.01
+        if limit is not None:
+            assert np.abs(np.diff(profiled)).max() <= limit * 0.005 + 1e-12
+        track = np.array(track)  # over 20 ms: a tick of resolution (1.5 mrad) is 0.08 rad/s
+        return float(np.max(np.abs(track[4:] - track[:-4])) / 0.02)
+
+    assert peak(0.5) < 0.5 * 1.3
+    assert peak(None) > 1.0

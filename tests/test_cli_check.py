@@ -98,3 +98,20 @@ def test_readme_config_reference_is_current():
     readme = (ROOT / "README.md").read_text()
     table = run_robotd("config-reference").stdout.strip()
     assert table in readme
+
+
+def test_limits_table_lists_every_limit_with_what_it_bounds():
+    """`robotd limits` (the README's "Limits" table): one row per limit, each with its value and
+    the comment beside it in robotd/limits.py."""
+    from dataclasses import fields
+
+    from robotd.limits import LIMITS, Limits
+
+    out = run_robotd("limits")
+    assert out.returncode == 0, out.stderr
+    rows = {line.split("|")[1].strip(" `"): line.split("|")[2:4]
+            for line in out.stdout.splitlines()[2:]}
+    assert set(rows) == {f.name for f in fields(Limits)}
+    for name in ("yaml_nodes", "urdf_links", "choreography_seconds", "keyframes_total"):
+        value, meaning = rows[name]
+        assert float(value.replace("_", "")) == getattr(LIMITS, name) and meaning.strip(), name

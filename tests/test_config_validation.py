@@ -183,8 +183,18 @@ def test_missing_urdf(tmp_path, mini):
     only(lines, "model.urdf", "file not found", "nowhere/robot.urdf")
 
 
+def test_malformed_urdf_names_its_line(tmp_path, mini):
+    (tmp_path / "broken.urdf").write_text("<robot name='x'>\n<link name='a'></robot")
+    mini["model"] = {"urdf": "broken.urdf"}
+    (line,) = problems(tmp_path, mini)
+    assert line.startswith(f"{tmp_path / 'broken.urdf'}:2: (xml): not well-formed XML"), line
+
+
 def test_unreadable_urdf(tmp_path, mini):
-    (tmp_path / "broken.urdf").write_text("<robot name='x'><link name='a'></robot")
+    (tmp_path / "broken.urdf").write_text(
+        "<robot name='x'><link name='a'><inertial><mass value='1'/>"
+        "<inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link>"
+        "<joint name='j' type='revolute'><parent link='a'/><child link='b'/></joint></robot>")
     mini["model"] = {"urdf": "broken.urdf"}
     only(problems(tmp_path, mini), "model.urdf", "Pinocchio cannot read")
 

@@ -1,5 +1,10 @@
 """The daemon end to end: `robotd mockbus` and `robotd run` as separate processes on a pty,
-driven through the control socket as a user would."""
+driven through the control socket as a user would.
+
+Nothing here assumes the loop keeps its rate (a loaded machine makes it overrun): waits are on
+what the daemon reports (its state, its motion time, its tick count), with hang guards far above
+any run; faults are injected relative to the first torque-on, not to the mock's start. Rates
+are measured in benchmarks/."""
 
 from __future__ import annotations
 
@@ -19,17 +24,24 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from robotd.bus.mock import MockBus
+from robotd.daemon.loop import EXIT_TORQUE_UNKNOWN
 from robotd.model import load_robot
 from robotd.robotctl import request, request_raw
 from tests.conftest import CONFIGS, ROOT
 
-RATE = 200.0
+HANG = 120.0  # s of wall time before a wait gives up (a hang, not a slow machine)
 
 
 def fast_config(tmp_path: Path, extra: str = "") -> Path:
-    """op3.yaml with a quicker start-up ramp (tests need not wait 3 s per start)."""
+    """op3.yaml with a quicker start-up ramp (tests need not wait 3 s per start), recordings
+    into `tmp_path`, and packet timeouts (the "adapter's" latency: 20 ms) and a reply window
+    (0.5 s) that a loaded machine's scheduling delays stay below: over the pty the servos answer
+    from another process, which a busy machine may not run for a few milliseconds."""
     text = (CONFIGS / "op3.yaml").read_text().replace(
-        "start: {ramp_velocity: 0.5}", "start: {ramp_velocity: 2.0}") + extra
+        "start: {ramp_velocity: 0.5}",
+        f"start: {{ramp_velocity: 2.0}}\n  files: {{recordings: {tmp_path}, "
+        f"choreographies: {CONFIGS / 'choreography'}}}\n  fault: {{reply_window: 0.5}}"
+    ).replace("latency_timer: 1\n", "latency_timer: 20\n") + extra
     path = tmp_path / "op3.yaml"
     path.write_text(text)
     return path
@@ -70,7 +82,7 @@ class Rig:
             except (TimeoutError, BlockingIOError):
                 return
 
-    def wait_ready(self, timeout: float = 30) -> None:
+    def wait_ready(self, timeout: float = HANG) -> None:
         t0 = time.monotonic()
         while time.monotonic() - t0 < timeout:
             self.pump()
@@ -82,16 +94,25 @@ class Rig:
     def ctl(self, **payload) -> dict:
         return request(str(self.sock), payload)
 
-    def wait_state(self, state: str, timeout: float = 20) -> dict:
+    def wait_state(self, state: str, timeout: float = HANG) -> dict:
+        return self.wait_status(lambda st: st["state"] == state, f"state {state}", timeout)
+
+    def wait_status(self, ok, what: str, timeout: float = HANG) -> dict:
+        """Poll `status` until `ok(status)`; the status then."""
         t0 = time.monotonic()
         st = {}
         while time.monotonic() - t0 < timeout:
-            st = self.ctl(cmd="status")
-            if st["state"] == state:
+            assert self.daemon.poll() is None, self.output()
+            try:
+                st = self.ctl(cmd="status")
+            except (FileNotFoundError, ConnectionRefusedError):
+                time.sleep(0.1)  # the daemon is still starting: no socket yet
+                continue
+            if ok(st):
                 return st
             time.sleep(0.05)
-        raise AssertionError(f"state {st.get('state')} ({st.get('reason')}), wanted {state}\n"
-                             f"{self.output()}")
+        raise AssertionError(f"state {st.get('state')} ({st.get('reason')}), t {st.get('t')}, "
+                             f"wanted {what}\n{self.output()}")
 
     def output(self) -> str:
         if not self.log.closed:
@@ -105,10 +126,10 @@ class Rig:
         if self.daemon.poll() is None:
             self.daemon.send_signal(signal.SIGTERM)
         try:
-            code = self.daemon.wait(timeout=30)
+            code = self.daemon.wait(timeout=HANG)
         finally:
             self.mock.terminate()
-            self.mock.wait(timeout=10)
+            self.mock.wait(timeout=HANG)
             self.notify.close()
             self.log.close()
         return code
@@ -136,17 +157,18 @@ def test_start_ramp_run_target_record_and_stop(rig_factory, tmp_path):
     rig.wait_ready()
     st = rig.wait_state("running")
     assert st["servos"] and len(st["servos"]) == 20 and st["valid"]
-    time.sleep(2.0)
+    rig.wait_status(lambda s: s["t"] >= 2.0, "2 s of motion")
     reply = rig.ctl(cmd="target", track="right_hand", value=[0.03, 0.0, 0.03], duration=0.5)
     assert reply["ok"], reply
     rec = tmp_path / "rec.npz"
     assert rig.ctl(cmd="record", action="start", file=str(rec))["ok"]
-    time.sleep(1.5)
+    # 1.5 s of motion time (the target's 0.5 s and 1 s to settle), 300 ticks at 200 Hz.
+    rig.wait_status(lambda s: s["t"] >= reply["t"] + 1.5, "the target and 1 s more")
     stopped = rig.ctl(cmd="record", action="stop")
     assert stopped["ok"] and stopped["ticks"] > 200, (stopped, rig.output())
     status = rig.ctl(cmd="status")
     for key in ("state", "rate_hz", "jitter_p99_ms", "overruns", "solver_p99_ms", "zmp",
-                "valid", "servos"):
+                "valid", "servos", "ticks"):
         assert key in status
     knee = next(s for s in status["servos"] if s["joint"] == "l_knee")
     assert 0.05 < abs(knee["planned_torque"]) < 4.1  # the knee carries the body, below stall
@@ -188,12 +210,14 @@ def test_start_ramp_run_target_record_and_stop(rig_factory, tmp_path):
         lo, hi = sorted(j.servo.rad_to_ticks(x, j.direction, j.offset) for x in
                         (j.lower, j.upper))
         assert all(lo <= w["values"][str(j.id)] <= hi for w in writes), j.name
-    # One sync write per tick at the configured rate (±2 %) while running.
-    t = np.array([w["t"] for w in writes])
-    steady = t[(t > t[0] + 3.0) & (t < t[-1] - 1.0)]
-    rate = (len(steady) - 1) / (steady[-1] - steady[0])
-    print(f"sync writes at {rate:.2f} Hz")
-    assert abs(rate - RATE) / RATE < 0.02, f"{rate:.1f} Hz"
+    # One sync write per tick (counted, never timed: a loaded machine makes the loop skip ticks,
+    # never burst): from torque-on, every tick's write is followed by that tick's one read
+    # request, and there are at least as many writes as ticks the daemon reported.
+    cycle = [e["inst"] for e in ev[torque_on:] if e.get("inst") in ("sync_write",
+                                                                     "fast_sync_read")]
+    assert cycle[0] == "sync_write" and cycle[-1] == "sync_write"
+    assert all(a != b for a, b in zip(cycle, cycle[1:], strict=False)), "one write, one read"
+    assert len(writes) >= status["ticks"] + 1 > 600
     # Torque as configured (stop.torque: off) at exit.
     last = {}
     for e in ev:
@@ -203,34 +227,33 @@ def test_start_ramp_run_target_record_and_stop(rig_factory, tmp_path):
 
 
 def test_silent_servo_faults_and_the_process_survives(rig_factory):
-    rig = rig_factory(mock_args=["--silent", "7:6.0"])
-    rig.wait_ready()
-    st = rig.wait_state("faulted", timeout=20)
+    rig = rig_factory(mock_args=["--silent", "7:+4.0"])  # 4 s after the torque came on
+    st = rig.wait_state("faulted")
     assert "servo 7 (r_hip_yaw)" in st["reason"]
-    time.sleep(0.5)
+    ticks = st["ticks"]
+    rig.wait_status(lambda s: s["ticks"] > ticks + 50, "the loop running on")
     assert rig.daemon.poll() is None
     assert rig.ctl(cmd="shutdown")["ok"]
-    assert rig.stop() == 0
+    # Servo 7 never confirms its torque off: the exit status says so.
+    assert rig.stop() == EXIT_TORQUE_UNKNOWN
 
 
 def test_hardware_error_then_reboot_and_resume(rig_factory):
-    rig = rig_factory(mock_args=["--overload", "12:5.0"])
-    rig.wait_ready()
-    st = rig.wait_state("faulted", timeout=20)
+    rig = rig_factory(mock_args=["--overload", "12:+4.0"])
+    st = rig.wait_state("faulted")
     assert "servo 12 (l_hip_pitch) hardware error: overload" in st["reason"]
     reply = rig.ctl(cmd="reboot", id=12)
     assert reply["ok"] and reply["hardware_error"] == [], reply
     assert rig.ctl(cmd="resume")["ok"]
-    rig.wait_state("running", timeout=20)
+    rig.wait_state("running")
     assert rig.stop() == 0
 
 
 def test_bus_gone_and_back(rig_factory):
-    rig = rig_factory(mock_args=["--vanish", "6.0:2.0"])
-    rig.wait_ready()
-    st = rig.wait_state("faulted", timeout=20)
+    rig = rig_factory(mock_args=["--vanish", "+4.0:2.0"])
+    st = rig.wait_state("faulted")
     assert "bus gone" in st["reason"]
-    rig.wait_state("running", timeout=20)  # reopened and ramped back by itself
+    rig.wait_state("running")  # reopened and ramped back by itself
     assert rig.stop() == 0
 
 
@@ -244,7 +267,7 @@ def test_socket_rejects_bad_input_and_the_loop_keeps_running(rig_factory):
            {"cmd": "target", "track": "right_hand", "value": [0, 0]},
            {"cmd": "fly"}, {"cmd": "reboot", "id": "x"}, {"cmd": "status", "extra": 1}, [1, 2]]
     for payload in bad:
-        reply = rig.ctl(**payload) if isinstance(payload, dict) else _raw(rig, payload)
+        reply = _raw(rig, payload)  # as sent (robotctl itself refuses NaN before sending)
         assert reply["ok"] is False and reply["error"], payload
     for line in (b"not json\n", b"{\"cmd\": \n", b"\xff\xfe\n", b"x" * 70000 + b"\n", b"\n",
                  b"   \n"):
@@ -290,7 +313,7 @@ def test_two_daemons_on_one_port(rig_factory, tmp_path):
     other = subprocess.run(
         [sys.executable, "-m", "robotd", "run", "--config", str(rig.config), "--port",
          str(rig.link), "--socket", str(tmp_path / "other.sock")],
-        capture_output=True, text=True, timeout=60, cwd=ROOT)
+        capture_output=True, text=True, timeout=HANG, cwd=ROOT)
     assert other.returncode == 2
     assert "is in use by" in other.stderr and f"pid {rig.daemon.pid} (" in other.stderr
     assert rig.daemon.poll() is None

@@ -50,7 +50,8 @@ def test_shrink_a_regular_polygon_keeps_it_regular_with_a_smaller_apothem():
     # Its corners on the circle of the smaller apothem's regular polygon, in the same directions.
     radius = (apothem - 0.02) / math.cos(math.pi / n)
     assert np.allclose(np.hypot(*inner.T), radius, atol=1e-12)
-    assert np.allclose(np.arctan2(inner[:, 1], inner[:, 0]) % (2 * math.pi), angles, atol=1e-9)
+    turn = np.arctan2(inner[:, 1], inner[:, 0]) - angles  # each corner's direction, mod 2π
+    assert np.allclose(np.angle(np.exp(1j * turn)), 0.0, atol=1e-9)
     assert math.isclose(signed_margin(inner, (0.0, 0.0)), apothem - 0.02, abs_tol=1e-12)
 
 
@@ -60,18 +61,47 @@ def test_shrink_past_the_inradius_collapses_to_the_centroid():
 
 
 @settings(max_examples=200, deadline=None)
-@given(pts=points, margin=st.floats(0.001, 0.03))
-def test_shrunk_corners_lie_the_margin_inside_their_two_edges(pts, margin):
+@given(pts=points, margin=st.floats(0.001, 0.03),
+       probes=st.lists(st.tuples(st.floats(-0.2, 0.2), st.floats(-0.2, 0.2)), min_size=20,
+                       max_size=20))
+def test_shrunk_polygon_is_the_set_of_points_the_margin_inside(pts, margin, probes):
+    """shrink(P, m) = {p : p at least m inside every edge of P}: convex, counter-clockwise,
+    each corner at least m inside every edge and exactly m inside two (edges too short for
+    the margin vanish), and a point is in it exactly when it is m inside P."""
     poly = _polygon(pts)
     if poly is None or signed_margin(poly, poly.mean(axis=0)) <= 2 * margin:
         return
     inner = shrink(poly, margin)
-    nxt = np.roll(poly, -1, axis=0)
-    for i, corner in enumerate(inner):  # corner i joins edges i − 1 and i
-        for a, b in ((poly[i - 1], poly[i]), (poly[i], nxt[i])):
-            e = b - a
-            dist = (e[0] * (corner[1] - a[1]) - e[1] * (corner[0] - a[0])) / np.hypot(*e)
-            assert math.isclose(dist, margin, abs_tol=1e-9)
+    assert len(inner) >= 3
+    nxt = np.roll(inner, -1, axis=0)
+    after = np.roll(inner, -2, axis=0)
+    turns = (nxt[:, 0] - inner[:, 0]) * (after[:, 1] - nxt[:, 1]) \
+        - (nxt[:, 1] - inner[:, 1]) * (after[:, 0] - nxt[:, 0])
+    assert turns.min() > -1e-12  # convex and counter-clockwise
+    for corner in inner:
+        dist = [(b[0] - a[0]) * (corner[1] - a[1]) - (b[1] - a[1]) * (corner[0] - a[0])
+                for a, b in zip(poly, np.roll(poly, -1, axis=0), strict=True)]
+        dist = np.array(dist) / np.hypot(*(np.roll(poly, -1, axis=0) - poly).T)
+        assert dist.min() > margin - 1e-9
+        assert np.sum(np.abs(dist - margin) < 1e-9) >= 2
+    for p in probes:
+        inside_by_margin = signed_margin(poly, p) - margin
+        if abs(inside_by_margin) > 1e-9:
+            assert (signed_margin(inner, p) >= 0) == (inside_by_margin > 0)
+
+
+def test_shrink_a_chamfered_sole_hull_stays_convex():
+    """The OP3's two soles (octagons with 6.5 × 10.5 mm chamfers): at a 15 mm margin the
+    chamfers vanish. Offsetting each edge and re-intersecting neighbours turned them inside
+    out, and the centre of the feet then counted as outside the shrunk polygon."""
+    hull = np.array([[-0.0634, -0.076], [-0.0569, -0.0865], [0.0571, -0.0865], [0.0636, -0.076],
+                     [0.0636, 0.076], [0.0571, 0.0865], [-0.0569, 0.0865], [-0.0634, 0.076]])
+    inner = shrink(hull, 0.015)
+    centre = np.array([0.0, 0.0])
+    assert math.isclose(signed_margin(inner, centre), signed_margin(hull, centre) - 0.015,
+                        abs_tol=1e-9)
+    assert np.array_equal(clamp_into(inner, centre), centre)
+    assert np.allclose(clamp_into(inner, np.array([0.2, 0.0])), [0.0636 - 0.015, 0.0])
 
 
 @settings(max_examples=200, deadline=None)

@@ -129,20 +129,21 @@ def _tilt(q: np.ndarray) -> float:
 
 
 def test_base_never_leans_past_its_tilt_limit(robots):
-    """The fast rock's correction steers the capture point back by pitching the trunk (the hip
-    strategy): 43° without a limit. The base's tilt row holds it at `balance.max_tilt`; the
-    tilt is recomputed from q."""
-    r, _, rec = run(robots, "op3", "op3_fast_rock")
-    limit = r.config.control.balance.max_tilt
-    tilts = np.array([_tilt(q) for q in rec["q"]])
+    """The fast rock's correction steers the capture point back partly by pitching the trunk
+    (the hip strategy): 12.7° (0.22 rad) without a limit since the correction starts from the
+    rigid-body motion of its wrench (43° before). The base's tilt row holds it at the limit
+    (here 0.15 rad, below what the rock needs, so that the row binds); the tilt is recomputed
+    from q."""
+    r, c, rec = run(robots, "op3", "op3_fast_rock")
+    configured = r.config.control.balance.max_tilt
+    assert max(_tilt(q) for q in rec["q"]) <= configured + 1e-3
+    limit = 0.15
+    held = generate(r, c, SolverParams.from_robot(r, max_tilt=limit))
+    tilts = np.array([_tilt(q) for q in held["q"]])
     assert limit - 0.02 < tilts.max() <= limit + 1e-3
-    r.config.control.balance.max_tilt = None
-    try:
-        c = load_choreography(CHOREO / "op3_fast_rock.yaml", r)
-        loose = generate(r, c, SolverParams.from_robot(r))
-    finally:
-        r.config.control.balance.max_tilt = limit
-    assert max(_tilt(q) for q in loose["q"]) > limit + 0.2
+    assert held["valid"].all()
+    loose = generate(r, c, SolverParams.from_robot(r, max_tilt=None))
+    assert max(_tilt(q) for q in loose["q"]) > limit + 0.05
 
 
 def test_unreachable_target_degrades_smoothly(robots):

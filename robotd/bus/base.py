@@ -67,9 +67,17 @@ class Bus(ABC):
         wrong model."""
 
     @abstractmethod
-    def configure(self, watchdog: float | None = None) -> None:
-        """Position mode, Return Delay Time, position limits from the configured ranges, profiles
-        off (goals followed directly), optional Bus Watchdog [s]."""
+    def configure(self, watchdog: float | None = None,
+                  profile_velocity: float | None = None) -> None:
+        """Position mode, Return Delay Time, position limits from the configured ranges, optional
+        Bus Watchdog [s], and each servo's own speed limit: `profile_velocity` [rad/s] (Profile
+        Velocity on Protocol 2.0, Moving Speed on 1.0), or None: goals followed directly.
+        Written before torque-on, so a servo that has far to go gets there at that speed."""
+
+    @abstractmethod
+    def set_profile_velocity(self, rad_s: float | None) -> None:
+        """Each servo's own speed limit [rad/s] toward its goal; None: goals followed directly
+        (what streaming needs: the goals themselves are paced by the loop)."""
 
     @abstractmethod
     def request_present(self, extended: bool = False) -> None:

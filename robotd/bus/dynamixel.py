@@ -18,6 +18,7 @@ import math
 import os
 import termios
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import dynamixel_sdk as sdk
@@ -38,10 +39,16 @@ _RETRIES = 3  # configuration reads/writes and pings whose reply was lost are se
 def usb_latency_timer(port: str) -> int | None:
     """The FTDI adapter's latency timer [ms] from sysfs, None when the port has none."""
     name = Path(os.path.realpath(port)).name
+    candidates = []
     for base in ("/sys/bus/usb-serial/devices", "/sys/class/tty"):
-        path = Path(base) / name / "latency_timer"
-        if not path.exists():
-            path = Path(base) / name / "device" / "latency_timer"
+        candidates += [Path(base) / name / "latency_timer",
+                       Path(base) / name / "device" / "latency_timer"]
+    # Under PrivateDevices= the port is a bare device node (no ttyUSBn name): by its numbers.
+    with contextlib.suppress(OSError):
+        dev = os.stat(port).st_rdev
+        candidates.append(Path(f"/sys/dev/char/{os.major(dev)}:{os.minor(dev)}/device/"
+                               "latency_timer"))
+    for path in candidates:
         try:
             return int(path.read_text().strip())
         except (OSError, ValueError):
@@ -111,7 +118,11 @@ class DynamixelBus(Bus):
     """`joints`: the configured joints (with servo model, id, direction, offset, range)."""
 
     def __init__(self, joints: list[Joint], port: str | sdk.PortHandler, baudrate: int,
-                 protocol: float = 2.0, return_delay_us: int = 0, latency_ms: int = 1):
+                 protocol: float = 2.0, return_delay_us: int = 0, latency_ms: int = 1,
+                 clock: Callable[[], float] = time.monotonic):
+        """`clock`: the time stamped on each read (the daemon's clock, so a virtual one keeps the
+        servos' reply window on the same time line as the loop)."""
+        self.clock = clock
         self.joints = [j for j in joints if j.servo is not None]
         self.ids = [j.id for j in self.joints]
         self.by_id = {j.id: j for j in self.joints}
@@ -233,8 +244,11 @@ class DynamixelBus(Bus):
             raise BusError(problems)
         return found
 
-    def configure(self, watchdog: float | None = None) -> None:
-        """Written only where the value differs (EEPROM wears), torque off for EEPROM items."""
+    def configure(self, watchdog: float | None = None,
+                  profile_velocity: float | None = None) -> None:
+        """Written only where the value differs (EEPROM wears), torque off for EEPROM items.
+        A time-based profile (Drive Mode bit 2 on X series) is switched to velocity-based: the
+        speed limit is a speed, not the duration of a move."""
         for j in self.joints:
             m = j.servo
             wanted: list[tuple[str, int]] = [("return_delay_time", self.return_delay_us // 2)]
@@ -247,19 +261,33 @@ class DynamixelBus(Bus):
                 wanted += [("cw_angle_limit", lo), ("ccw_angle_limit", hi)]
             eeprom = [(k, v) for k, v in wanted if self._read(j.id, k) != v % (
                 1 << 8 * m.item(k).size)]
+            bit = m.time_based_profile_bit
+            if bit is not None and m.has("drive_mode"):
+                mode = self._read(j.id, "drive_mode")
+                if mode >> bit & 1:
+                    eeprom.append(("drive_mode", mode & ~(1 << bit)))
             if eeprom:
                 self._write(j.id, "torque_enable", 0)
                 for k, v in eeprom:
                     self._write(j.id, k, v)
                 log.info("servo %d (%s): wrote %s", j.id, j.name,
                          ", ".join(f"{k}={v}" for k, v in eeprom))
-            if m.has("profile_velocity"):
-                self._write(j.id, "profile_velocity", 0)
-                self._write(j.id, "profile_acceleration", 0)
+            if m.has("profile_acceleration"):
+                self._write(j.id, "profile_acceleration", 0)  # 0: the servo's own, unlimited
             if m.has("bus_watchdog"):
                 self._write(j.id, "bus_watchdog", 0)  # also clears an expired watchdog
                 if watchdog:
                     self._write(j.id, "bus_watchdog", max(1, min(127, round(watchdog / 0.02))))
+        self.set_profile_velocity(profile_velocity)
+
+    def set_profile_velocity(self, rad_s: float | None) -> None:
+        """Profile Velocity (Protocol 2.0) or Moving Speed (1.0) of every servo, in the servo's
+        units, rounded down: a servo never moves faster than `rad_s` toward its goal. None: 0,
+        the goals followed directly."""
+        for j in self.joints:
+            m = j.servo
+            if m.has(m.speed_item):
+                self._write(j.id, m.speed_item, m.speed_units(rad_s))
 
     # --- reads --------------------------------------------------------------------------------
     def _block(self, extended: bool) -> tuple[int, int]:
@@ -401,7 +429,7 @@ class DynamixelBus(Bus):
                 state.temperature = float(temp)
             servos[j.id] = state
         missing = [i for i in self.ids if i not in raw]
-        return Present(time.monotonic(), positions, servos, missing, method)
+        return Present(self.clock(), positions, servos, missing, method)
 
     def _present_positions(self, raw: dict[int, tuple[int, bytes]], method: str) -> Present:
         """`_present` for the per-tick read of one table: positions only, converted at once."""
@@ -413,7 +441,7 @@ class DynamixelBus(Bus):
                   for j, angle in zip(self.joints, positions.tolist(), strict=True)
                   if j.id in raw}
         missing = [i for i in self.ids if i not in raw]
-        return Present(time.monotonic(), positions, servos, missing, method)
+        return Present(self.clock(), positions, servos, missing, method)
 
     # --- writes -------------------------------------------------------------------------------
     def write_goals(self, angles: np.ndarray) -> None:

@@ -46,3 +46,9 @@ class JointTicks:
             raise ValueError(f"goal {angles[bad[0]]:.4f} rad for {j.name} outside "
                              f"[{j.lower}, {j.upper}]")
         return angles
+
+
+# How far outside its configured range a servo may still be [rad] when the start-up ramp goes on
+# from the range's bound (a servo found outside waits, at its own speed limit, until it is back
+# within this): a loaded position servo's deflection, and a few ticks of resolution.
+START_TOLERANCE = 0.05

@@ -42,6 +42,9 @@ class ServoModel:
     hardware_error_bits: dict[int, str]
     baud_codes: dict[int, int]
     position_mode: int | None
+    speed_item: str = "profile_velocity"  # the servo's own speed limit toward its goal
+    speed_max_units: int = 32767  # its largest value (0 means no limit)
+    time_based_profile_bit: int | None = None  # Drive Mode bit making speed_item a time [ms]
     sim_armature: float = 0.0  # kg·m², reflected rotor inertia (simulation only)
     sim_saturation_error: float = 0.2  # rad: error at which the position gain saturates (sim)
 
@@ -64,6 +67,22 @@ class ServoModel:
     def max_speed(self) -> float:
         """No-load speed in rad/s."""
         return self.max_speed_rpm * 2 * math.pi / 60
+
+    @property
+    def speed_unit(self) -> float:
+        """rad/s of one unit of velocity registers (Profile Velocity, Moving Speed)."""
+        return self.velocity_unit_rpm * 2 * math.pi / 60
+
+    def speed_units(self, rad_s: float | None) -> int:
+        """`speed_item`'s value for a speed limit [rad/s]: rounded down (never faster than
+        asked), at least 1 (0 means no limit), at most the no-load speed. None or ≤ 0: 0, goals
+        followed directly."""
+        if rad_s is None or not rad_s > 0:
+            return 0
+        top = min(self.speed_max_units, max(1, int(self.max_speed_rpm / self.velocity_unit_rpm)))
+        if not math.isfinite(rad_s):
+            return top
+        return max(1, min(top, int(rad_s / self.speed_unit)))
 
     def item(self, name: str) -> Item:
         try:
@@ -138,6 +157,8 @@ def servo_models() -> dict[str, ServoModel]:
             hardware_error_bits={int(k): v for k, v in table["hardware_error_bits"].items()},
             baud_codes={int(k): int(v) for k, v in table["baud_codes"].items()},
             position_mode=table["position_mode"],
+            speed_item=table["speed_item"], speed_max_units=int(table["speed_max_units"]),
+            time_based_profile_bit=table["time_based_profile_bit"],
             sim_armature=float(d["sim_armature_kgm2"]),
             sim_saturation_error=math.radians(float(d["sim_saturation_error_deg"])),
         )

@@ -4,26 +4,22 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from robotd.choreography.schema import ChoreographySpec, TrackSpec
 from robotd.config.schema import GainSpec
+from robotd.limits import LIMITS
 from robotd.model.robot import Robot
-from robotd.schema import INVALID, parse
-from robotd.solver.tracks import (
-    ComTrack,
-    FrameOrientationTrack,
-    FramePoseTrack,
-    FramePositionTrack,
-    Gains,
-    PostureTrack,
-    Track,
-)
-from robotd.solver.trajectory import Trajectory
-from robotd.yamlio import Source, load_yaml
+from robotd.schema import INVALID, key_names, parse
+from robotd.yamlio import Kind, Source, load_yaml
 
+if TYPE_CHECKING:  # the solver (and scipy) are imported once a file has passed its checks
+    from robotd.solver.tracks import Gains, Track
+
+_SCHEMA_KEYS = key_names(ChoreographySpec)
 _DIMS = {"position": 3, "orientation": 3, "pose": 6, "com": 3, "com_xy": 2}
 
 
@@ -44,11 +40,21 @@ class Choreography:
     path: Path | None = None
 
 
-def load_choreography(path: str | Path, robot: Robot) -> Choreography:
-    """Parse, check against `robot` and build. Raises ConfigError with every problem."""
-    src = load_yaml(path)
+def load_choreography(path: str | Path, robot: Robot, *, echo: bool = True) -> Choreography:
+    """Parse, check against `robot` and build. Raises ConfigError with every problem.
+
+    Sizes and times are bounded by `robotd.limits` (file size, YAML nodes, keyframes, tracks,
+    events, seconds) before anything is built. `echo=False` (a file named by a socket client): no
+    error message shows text from the file, only FILE:LINE, the key path and what is allowed."""
+    src = load_yaml(path, echo=echo, schema_keys=_SCHEMA_KEYS)
     ch = parse(ChoreographySpec, src.data, (), src)
     if ch is INVALID:
+        src.raise_if_problems()
+    total = sum(len(ts.keyframes or ()) for ts in ch.tracks.values())
+    if total > LIMITS.keyframes_total:
+        src.problem(("tracks",), "too many keyframes in all tracks together",
+                    Kind(text=f"{total} keyframes"),
+                    f"at most {LIMITS.keyframes_total}: limits.keyframes_total")
         src.raise_if_problems()
     tracks = []
     for name, ts in ch.tracks.items():
@@ -66,11 +72,20 @@ def load_choreography(path: str | Path, robot: Robot) -> Choreography:
     src.raise_if_problems()
     end = max([t.trajectory.end for t in tracks] + [e.t for e in events] + [0.0])
     duration = ch.duration if ch.duration is not None else end + ch.hold
+    if duration > LIMITS.choreography_seconds:
+        src.problem(("hold",), "choreography too long"
+                    + (f": last keyframe or event at {end:g} s + hold {ch.hold:g} s"
+                       if src.echo else ""),
+                    expected=f"at most {LIMITS.choreography_seconds:g} s in all: "
+                             "limits.choreography_seconds")
+        src.raise_if_problems()
     return Choreography(ch.name or Path(path).stem, duration, tracks,
                         sorted(events, key=lambda e: e.t), ch.balance, Path(path))
 
 
 def _gains(robot: Robot, ts: TrackSpec) -> Gains:
+    from robotd.solver.tracks import Gains
+
     g = robot.config.control.gains
     default: GainSpec = {"com": g.com, "com_xy": g.com, "posture": g.posture}.get(ts.kind, g.track)
     chosen = ts.gains if ts.gains is not None and ts.gains.kp is not None else default
@@ -80,14 +95,20 @@ def _gains(robot: Robot, ts: TrackSpec) -> Gains:
 def _keyframes(ts: TrackSpec, path: tuple, src: Source, dim: int | None,
                robot: Robot) -> tuple[np.ndarray, np.ndarray, list[str]] | None:
     times, values, joints = [], [], None
+    known = {j.name: j for j in robot.joints}
     ok = True
     for i, (t, value) in enumerate(ts.keyframes):
         kp = path + ("keyframes", i)
         if times and t <= times[-1]:
-            src.problem(kp + (0,), "keyframe times must increase", t, f"a time > {times[-1]:g} s")
+            src.problem(kp + (0,), "keyframe times must increase", t,
+                        f"a time > {times[-1]:g} s" if src.echo else "a later time than the last")
             ok = False
         if t < 0:
             src.problem(kp + (0,), "negative time", t, "t ≥ 0 s")
+            ok = False
+        if t > LIMITS.choreography_seconds:
+            src.problem(kp + (0,), "keyframe time too late", t,
+                        f"t ≤ {LIMITS.choreography_seconds:g} s: limits.choreography_seconds")
             ok = False
         times.append(t)
         if ts.kind == "posture":
@@ -106,7 +127,6 @@ def _keyframes(ts: TrackSpec, path: tuple, src: Source, dim: int | None,
             row = []
             for jn in joints:
                 angle = value[jn]
-                known = {j.name: j for j in robot.joints}
                 if jn not in known:
                     src.problem(kp + (1, jn), "not an actuated joint", jn, "a joint of the robot")
                     ok = False
@@ -158,6 +178,15 @@ def _build_track(robot: Robot, name: str, ts: TrackSpec, path: tuple, src: Sourc
     if parsed is None:
         return None
     times, values, joints = parsed
+    from robotd.solver.tracks import (
+        ComTrack,
+        FrameOrientationTrack,
+        FramePoseTrack,
+        FramePositionTrack,
+        PostureTrack,
+    )
+    from robotd.solver.trajectory import Trajectory
+
     if kind in ("orientation", "pose"):
         cols = slice(0, 3) if kind == "orientation" else slice(3, 6)
         values = values.copy()

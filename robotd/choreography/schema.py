@@ -6,7 +6,10 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from robotd.config.schema import GainSpec
+from robotd.limits import LIMITS
 from robotd.schema import spec
+
+_SECONDS = LIMITS.choreography_seconds
 
 Kind = Literal["position", "orientation", "pose", "com", "com_xy", "posture"]
 
@@ -16,7 +19,8 @@ class TrackSpec:
     keyframes: list[tuple[float, Any]] = spec(
         doc="[t, value] pairs, t in s strictly increasing; value by kind: position/com "
             "[x, y, z] m, com_xy [x, y] m, orientation [roll, pitch, yaw] rad, pose "
-            "[x, y, z, roll, pitch, yaw], posture {joint: angle} rad", min_len=1)
+            "[x, y, z, roll, pitch, yaw], posture {joint: angle} rad", min_len=1,
+        max_len=LIMITS.keyframes_per_track, max_len_name="keyframes_per_track")
     target: str | None = spec(None, doc="frame name (position/orientation/pose tracks)")
     kind: Kind = spec("position", doc="what the track moves")
     priority: Literal["high", "low", "posture"] = spec(
@@ -34,7 +38,7 @@ class TrackSpec:
 
 @dataclass
 class ContactEventSpec:
-    t: float = spec(doc="time of the event", unit="s", ge=0)
+    t: float = spec(doc="time of the event", unit="s", ge=0, le=_SECONDS)
     contact: str = spec(doc="contact name from the robot config")
     active: bool = spec(doc="true: the contact becomes active (held where it is); false: released")
 
@@ -42,11 +46,14 @@ class ContactEventSpec:
 @dataclass
 class ChoreographySpec:
     name: str | None = spec(None, doc="choreography name (default: the file name)")
-    duration: float | None = spec(None, unit="s", gt=0, le=86400,
+    duration: float | None = spec(None, unit="s", gt=0, le=_SECONDS,
                                   doc="length (default: last keyframe + hold)")
-    hold: float = spec(1.0, unit="s", ge=0, le=3600, doc="hold after the last keyframe")
+    hold: float = spec(1.0, unit="s", ge=0, le=_SECONDS, doc="hold after the last keyframe")
     balance: bool = spec(True, doc="add the default balance tracks (horizontal CoM held, posture "
                                    "toward nominal) unless the file gives its own")
-    tracks: dict[str, TrackSpec] = spec(doc="tracks by name", factory=dict)
+    tracks: dict[str, TrackSpec] = spec(doc="tracks by name", factory=dict, max_len=LIMITS.tracks,
+                                        max_len_name="tracks")
     contacts: list[ContactEventSpec] = spec(doc="contact schedule (default: the config's active "
-                                                "contacts throughout)", factory=list)
+                                                "contacts throughout)", factory=list,
+                                           max_len=LIMITS.contact_events,
+                                           max_len_name="contact_events")

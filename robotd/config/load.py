@@ -9,8 +9,9 @@ import numpy as np
 
 from robotd.bus.servo_model import ServoModel, find_servo_model, servo_models
 from robotd.config.schema import ContactSpec, RobotConfig
+from robotd.limits import LIMITS
 from robotd.schema import INVALID, parse
-from robotd.yamlio import Source, load_yaml
+from robotd.yamlio import KeyPath, Kind, Source, file_problem, load_yaml
 
 # Baud rates a Dynamixel bus can run at, by protocol (from the servos' Baud Rate codes).
 _P2_BAUDS = {9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000}
@@ -43,15 +44,29 @@ def load_config(path: str | Path) -> LoadedConfig:
     loaded = LoadedConfig(cfg, src, {}, {})
     _check_model_source(loaded)
     _check_joints(loaded)
+    _check_speeds(loaded)
     _check_bus(loaded)
     for name, contact in cfg.contacts.items():
         poly = _contact_polygon(contact, ("contacts", name), src)
         if poly is not None:
             loaded.polygons[name] = poly
-    if cfg.choreography is not None and not loaded.resolve(cfg.choreography).is_file():
-        src.problem(("choreography",), "file not found", cfg.choreography,
-                    f"a file relative to {src.path.parent}")
+    if cfg.choreography is not None:
+        _check_file(loaded, ("choreography",), cfg.choreography, "a choreography file",
+                    LIMITS.yaml_bytes, "yaml_bytes")
     return loaded
+
+
+def _check_file(loaded: LoadedConfig, path: KeyPath, relative: str, what: str, limit: int,
+                limit_name: str) -> bool:
+    """A file the config names: a regular file within its size limit (stat only: a FIFO or a
+    device is never opened). Records the problem and returns False otherwise."""
+    resolved = loaded.resolve(relative)
+    problem = file_problem(resolved, limit, limit_name)
+    if problem is None:
+        return True
+    loaded.src.problem(path, problem.message, Kind(text=problem.got) if problem.got else relative,
+                       problem.expected or f"{what} relative to {loaded.base_dir}")
+    return False
 
 
 def _check_model_source(loaded: LoadedConfig) -> None:
@@ -61,17 +76,17 @@ def _check_model_source(loaded: LoadedConfig) -> None:
     if (model.urdf is None) == (model.links is None) and not src.has_problem(("model",)):
         src.problem(("model",), "give exactly one of `urdf` and `links`",
                     expected="model: {urdf: FILE} or model: {links: [...]}")
-    if model.urdf is not None and not loaded.resolve(model.urdf).is_file():
-        src.problem(("model", "urdf"), "file not found", model.urdf,
-                    f"a URDF file relative to {src.path.parent}")
+    if model.urdf is not None:
+        _check_file(loaded, ("model", "urdf"), model.urdf, "a URDF file", LIMITS.urdf_bytes,
+                    "urdf_bytes")
     for name in loaded.config.sim.joints:
         if name not in loaded.config.joints:
             src.problem(("sim", "joints", name), "not a configured joint", name,
                         "a joint under `joints`")
     mjcf = loaded.config.sim.mjcf
-    if mjcf is not None and not loaded.resolve(mjcf).is_file():
-        src.problem(("sim", "mjcf"), "file not found", mjcf,
-                    f"an MJCF file relative to {src.path.parent}")
+    if mjcf is not None:
+        _check_file(loaded, ("sim", "mjcf"), mjcf, "an MJCF file", LIMITS.mjcf_bytes,
+                    "mjcf_bytes")
 
 
 def _check_joints(loaded: LoadedConfig) -> None:
@@ -108,6 +123,32 @@ def _check_joints(loaded: LoadedConfig) -> None:
         if name in cfg.joints:
             src.problem(("passive", i), "joint both passive and driven by a servo", name,
                         "each joint either in `joints` or in `passive`")
+
+
+def _check_speeds(loaded: LoadedConfig) -> None:
+    """Every speed in the config is one the servos can reach: at most their no-load speed (a
+    joint's own servo for its limit, the slowest servo for what every joint does at once)."""
+    cfg, src = loaded.config, loaded.src
+    for name, servo in loaded.servos.items():
+        vmax = cfg.joints[name].max_velocity
+        if vmax is not None and vmax > servo.max_speed:
+            src.problem(("joints", name, "max_velocity"), "faster than the joint's servo can "
+                        "turn", vmax, f"≤ {servo.max_speed:.3f} rad/s, the no-load speed of "
+                        f"its {servo.name}")
+    if not loaded.servos:
+        return
+    slowest = min(loaded.servos, key=lambda n: loaded.servos[n].max_speed)
+    bound = loaded.servos[slowest].max_speed
+    ctl = cfg.control
+    for path, value, what in (
+            (("control", "start", "ramp_velocity"), ctl.start.ramp_velocity,
+             "every joint ramps at this speed"),
+            (("control", "compliance", "max_rate"), ctl.compliance.max_rate,
+             "every joint's goal may lead at this rate")):
+        if value > bound:
+            src.problem(path, f"faster than the slowest servo can turn ({what})", value,
+                        f"≤ {bound:.3f} rad/s, the no-load speed of the "
+                        f"{loaded.servos[slowest].name} of joint {slowest}")
 
 
 def _check_bus(loaded: LoadedConfig) -> None:

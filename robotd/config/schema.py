@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from robotd.limits import LIMITS
 from robotd.schema import spec
 
 Vec2 = tuple[float, float]
@@ -44,7 +45,8 @@ class LinkSpec:
 @dataclass
 class ModelSpec:
     urdf: str | None = spec(None, doc="URDF file, relative to the config file (or give `links`)")
-    links: list[LinkSpec] | None = spec(None, doc="inline kinematic tree (or give `urdf`)")
+    links: list[LinkSpec] | None = spec(None, doc="inline kinematic tree (or give `urdf`)",
+                                        max_len=LIMITS.urdf_links, max_len_name="urdf_links")
     fixed_base: bool = spec(False, doc="true for arms bolted down; false adds a free-flyer root")
 
 

@@ -1,5 +1,21 @@
-"""The loop room: fixed-rate streaming, safety states, control socket, sd_notify."""
+"""The loop room: fixed-rate streaming, safety states, control socket, sd_notify.
 
-from robotd.daemon.loop import Daemon
+`Daemon` is imported lazily: `robotctl` imports `robotd.daemon.commands` and must not pay for
+numpy and Pinocchio."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from robotd.daemon.loop import Daemon
 
 __all__ = ["Daemon"]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "Daemon":
+        from robotd.daemon.loop import Daemon
+
+        return Daemon
+    raise AttributeError(name)

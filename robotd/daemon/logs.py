@@ -17,9 +17,12 @@ class _Formatter(logging.Formatter):
 
     def format(self, record: logging.LogRecord) -> str:
         msg = record.getMessage()
-        if self.journal:
-            return f"<{_PRIORITY.get(record.levelno, 6)}>{msg}"
-        return f"{record.levelname.lower():7s} {msg}"
+        prio = _PRIORITY.get(record.levelno, 6)
+        out = f"<{prio}>{msg}" if self.journal else f"{record.levelname.lower():7s} {msg}"
+        if record.exc_info:  # an internal error keeps its traceback, each line at its priority
+            trace = self.formatException(record.exc_info).splitlines()
+            out += "".join(f"\n<{prio}>{line}" if self.journal else f"\n{line}" for line in trace)
+        return out
 
 
 def setup(level: int = logging.INFO) -> None:

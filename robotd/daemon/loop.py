@@ -6,6 +6,11 @@ apply socket commands → solve + integrate + clamp (running) or step a ramp →
 positions requested last tick → one sync write of all goals → send the next read request.
 
 States: starting → ramping → running ⇄ paused / holding → faulted → stopping → stopped.
+
+The loop thread does bounded work only: whatever may take long or block (reading and building a
+loaded choreography, creating and writing a recording's files, status formatting) runs beside
+it (`robotd.daemon.worker`), and its outcome comes back through the inbox, applied at a tick
+boundary. Exit statuses (`EXIT_*`) tell the truth about how the robot was left.
 """
 
 from __future__ import annotations
@@ -15,29 +20,81 @@ import gc
 import logging
 import math
 import queue
+import sys
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from robotd.bus.base import Bus, BusError, BusGone, Present
-from robotd.choreography import Choreography, load_choreography
+from robotd.choreography import Choreography
 from robotd.daemon.clock import Clock
 from robotd.daemon.notify import Notifier
+from robotd.daemon.paths import choreography_file, recording_file
 from robotd.daemon.stats import LoopStats
+from robotd.daemon.status import format_status
+from robotd.daemon.worker import Background, ChoreographyLoader, Outcome
 from robotd.errors import UserError
-from robotd.generate import Recorder
 from robotd.limits import LIMITS
 from robotd.model.robot import Robot
 from robotd.motion import Motion
-from robotd.solver import SolverParams, Trajectory
+from robotd.recording import RecordingWriter, StreamRecorder
+from robotd.solver import SolverParams
 
 log = logging.getLogger("robotd.daemon")
 
 REOPEN_EVERY = 1.0  # s between attempts to reopen a vanished bus
+# The loop runs with a short GIL switch interval: a worker thread (building a loaded motion,
+# unpickling it) otherwise keeps the loop waiting up to 5 ms (the default) after each wake-up.
+SWITCH_INTERVAL = 0.0005  # s
+
+# Exit statuses of `Daemon.run` (and `robotd run`).
+EXIT_OK = 0  # stopped cleanly; torque as configured (stop.torque)
+EXIT_INTERNAL = 1  # an internal error (logged with its traceback); the stop was attempted
+EXIT_START = 2  # start-up failed (config, user or bus error): torque never went on
+EXIT_TORQUE_UNKNOWN = 3  # stopped, but the torque state is unknown or not as configured
+EXIT_NOT_SAVED = 4  # stopped with torque as configured, but a recording was not saved
+
+PENDING = object()  # a command handler's return: its reply comes later (`Command.finish`)
+
+
+class SolutionView(NamedTuple):
+    """The part of a tick's Solution the status shows: copies, immutable."""
+
+    zmp: tuple[float, ...]
+    zmp_margin: float
+    valid: bool
+    track_errors: dict[str, float]
+    track_scale: float  # 1: the tracks drove fully; < 1: they gave way to keep the motion valid
+    gave_way: tuple[str, ...]  # the tracks that gave way this tick
+
+
+class ClientRecordingWriter(RecordingWriter):
+    """A recording a client asked for: its path is confined to the recordings directory, checked
+    when it is opened (on the writer thread)."""
+
+    def __init__(self, directory: str | Path, name: str):
+        super().__init__(Path(name))
+        self.directory = directory
+        self.name = name
+
+    def open(self) -> None:
+        self.target = recording_file(self.directory, self.name)
+        super().open()
+
+
+@dataclass
+class _Recording:
+    """A recording in progress: the loop's chunks, the writer's files."""
+
+    name: str  # what the client gave
+    recorder: StreamRecorder
+    writer: Any  # RecordingWriter (or a test's stand-in)
+    failed: bool = False
 
 
 @dataclass
@@ -71,7 +128,8 @@ class Daemon:
     def __init__(self, robot: Robot, bus: Bus, choreography: Choreography,
                  rate_hz: float | None = None, duration: float | None = None,
                  notifier: Notifier | None = None, clock: Clock | None = None,
-                 consistency: bool = True):
+                 consistency: bool = True, choreography_dir: str | Path | None = None,
+                 recording_dir: str | Path | None = None):
         self.robot = robot
         self.cfg = robot.config.control
         self.bus = bus
@@ -99,8 +157,26 @@ class Daemon:
         self.ramp: Ramp | None = None
         self.commands: queue.Queue[Command] = queue.Queue(LIMITS.command_queue)
         self.stats = LoopStats(self.period)
-        self.recorder: Recorder | None = None
-        self.record_path: str | None = None
+        # Files a client names stay inside these (robotd.daemon.paths).
+        self.choreography_dir = Path(choreography_dir or self.cfg.files.choreographies)
+        self.recording_dir = Path(recording_dir or self.cfg.files.recordings)
+        # Work beside the loop; outcomes come back through the inbox (run at tick boundaries).
+        self.inbox: queue.SimpleQueue[tuple[Callable[[Outcome], None], Outcome]] = \
+            queue.SimpleQueue()
+        self.io = Background("robotd-io", self.inbox, LIMITS.recording_chunks_waiting + 4)
+        self.loads = Background("robotd-load", self.inbox, 2)
+        self.loader = ChoreographyLoader(robot, LIMITS.load_seconds, LIMITS.load_memory_bytes)
+        self._loading: str | None = None  # the file of the load in flight
+        self._cmd: Command | None = None  # the command being applied
+        # A recording in progress; the factory makes its writer (tests inject failing ones).
+        self.recording_writer: Callable[[str], Any] = \
+            lambda name: ClientRecordingWriter(self.recording_dir, name)
+        self._rec: _Recording | None = None
+        self._lost_recordings: list[str] = []  # not saved, and no client was told
+        self._stop_reasons: list[str] = []  # appended from signal handlers and threads
+        self._stop_logged = 0
+        self.torque_state = "unknown"  # at exit: "off", "kept on" or "unknown"
+        self._internal_error = False
         self.solution = None
         self.torques = np.full(len(self.joints), np.nan)  # planned, last motion tick
         self.planned = np.full(len(self.joints), np.nan)  # planned angles, last motion tick
@@ -115,15 +191,25 @@ class Daemon:
         self._last_watchdog = 0.0
         self._last_status = 0.0
         self._tick_index = 0
+        self._solver_failed = False  # the last fault was the solver's: resume recovers it
         self._snapshot: dict = {"state": self.state}
         self._status_lock = threading.Lock()
-        self.exit_code = 0
         # Called after each motion tick with (tick, q, v at the start of the tick).
         self.tick_observers: list[Callable[[object, np.ndarray, np.ndarray], None]] = []
 
     # --- outside the loop -------------------------------------------------------------------
-    def request_stop(self) -> None:
+    def request_stop(self, why: str = "") -> None:
+        """From any thread or a signal handler (async-signal safe: no lock, no log): the loop
+        begins the stop at its next tick and logs `why` there; a second request while stopping
+        is logged and changes nothing."""
+        if why:
+            self._stop_reasons.append(why)
         self._stop_requested.set()
+
+    @property
+    def recording(self) -> StreamRecorder | None:
+        """The recorder of the recording in progress (its counters), if any."""
+        return self._rec.recorder if self._rec is not None else None
 
     def post(self, name: str, args: dict, on_done: Callable[[dict], None]) -> None:
         """From any thread, never blocking: run a command at a tick boundary; `on_done(reply)`
@@ -148,14 +234,24 @@ class Daemon:
 
     # --- start-up ---------------------------------------------------------------------------
     def _bring_up(self, then_target: np.ndarray, then: Callable[[], None], what: str) -> None:
-        """Open (exclusive), ping and check models, configure, read present, write goal =
-        present, torque on, then ramp at bounded joint speed to `then_target`."""
+        """Open (exclusive), ping and check models, configure with every servo's own speed limit
+        at the ramp speed (before torque-on), read present, write goal = present clipped into
+        the range, torque on; then a ramp in three stages, all under one deadline:
+        1. wait until every servo found outside its range is back inside (within
+           START_TOLERANCE): it moves toward the bound at its own speed limit, never faster;
+        2. the goals ramp at the ramp speed to `then_target`;
+        3. hold there until a servo that lagged at most START_TOLERANCE behind has caught up;
+        then the speed limits go back to none (the goals are followed directly, as streaming
+        needs) and `then` runs."""
+        from robotd.bus.goals import START_TOLERANCE
+
         self.state = "starting"
+        speed = self.cfg.start.ramp_velocity
         if not self.bus_open:
             self.bus.open()
             self.bus_open = True
         self.bus.ping_all()
-        self.bus.configure(self.cfg.fault.bus_watchdog)
+        self.bus.configure(self.cfg.fault.bus_watchdog, profile_velocity=speed)
         present = None
         for _ in range(5):
             present = self.bus.read_present()
@@ -168,18 +264,44 @@ class Daemon:
         start = np.clip(present.positions, self.lower, self.upper)
         outside = np.flatnonzero(np.abs(start - present.positions) > 1e-3)
         for k in outside:
-            log.warning("%s starts at %.3f rad, outside its range [%g, %g]: its first goal is "
-                        "the nearest bound", self.joints[k].name, present.positions[k],
-                        self.lower[k], self.upper[k])
+            log.warning("%s starts at %.3f rad, outside its range [%g, %g]: it goes to the "
+                        "nearest bound at %.2f rad/s first", self.joints[k].name,
+                        present.positions[k], self.lower[k], self.upper[k], speed)
         self._write(start)  # goal = present before torque-on: no jump toward a stale goal
         self.bus.torque(True)
         self.torque_on = True
         self.state = "ramping"
-        distance = float(np.max(np.abs(then_target - start), initial=0.0))
-        log.info("%s: ramp of %.3f rad at %.2f rad/s", what, distance,
-                 self.cfg.start.ramp_velocity)
-        self.ramp = Ramp(np.clip(then_target, self.lower, self.upper), then,
-                         self.clock.now() + self.cfg.start.ramp_timeout, what)
+        target = np.clip(then_target, self.lower, self.upper)
+        distance = float(np.max(np.abs(target - start), initial=0.0))
+        log.info("%s: ramp of %.3f rad at %.2f rad/s", what, distance, speed)
+        deadline = self.clock.now() + self.cfg.start.ramp_timeout
+        settle = START_TOLERANCE / speed + 2 * self.period
+        held_until = [math.inf]
+
+        def inside() -> None:  # stage 1, re-armed every tick until the servos are in range
+            p = self.present.positions if self.present is not None else start * np.nan
+            out = [k for k in outside if not (self.lower[k] - START_TOLERANCE <= p[k]
+                                              <= self.upper[k] + START_TOLERANCE)]
+            if not out:
+                self.ramp = Ramp(target, arrived, deadline, what)
+            elif self.clock.now() > deadline:
+                names = ", ".join(f"{self.joints[k].name} at {p[k]:.3f} rad" for k in out)
+                self._fault(f"{what}: servo(s) still outside their range after "
+                            f"{self.cfg.start.ramp_timeout:g} s ({names})")
+            else:
+                self.ramp = Ramp(start, inside, deadline, what)
+
+        def arrived() -> None:  # stage 3: goals at the target; the servos catch up
+            now = self.clock.now()
+            if held_until[0] == math.inf:
+                held_until[0] = now + settle
+            if now < held_until[0]:
+                self.ramp = Ramp(target, arrived, deadline, what)
+                return
+            self.bus.set_profile_velocity(None)
+            then()
+
+        self.ramp = Ramp(start, inside, deadline, what)
 
     def _start_motion(self) -> None:
         self.state = "running"
@@ -209,6 +331,11 @@ class Daemon:
         # initial pose, with the lead that holds it still), and the start-up objects are frozen
         # out of the collector before the loop's first tick.
         self.motion = Motion(self.robot, self.choreography, self.params)
+        if not self.clock.virtual:  # before torque-on: later it would compete with the loop
+            try:
+                self.loader.warm()
+            except OSError as exc:
+                log.warning("the loader process did not start (%s): loads will try again", exc)
         gc.collect()
         gc.freeze()
         try:
@@ -217,42 +344,93 @@ class Daemon:
             for line in exc.lines:
                 log.error("%s", line)
             self._shutdown_bus()
-            return 2
+            return EXIT_START
         gc.disable()
-        clock = self.clock
-        next_deadline = clock.now()
+        switch = sys.getswitchinterval()
+        sys.setswitchinterval(min(switch, SWITCH_INTERVAL))
         try:
-            while not self._exit:
-                clock.wait_until(next_deadline)
-                start = clock.now()
-                work_start = time.perf_counter()
-                self.stats.jitter.add(start - next_deadline)
-                self.stats.starts.add(start)
-                self.stats.ticks += 1
-                self._tick(start)
-                self.stats.work.add(time.perf_counter() - work_start)
-                next_deadline += self.period
-                late = clock.now() - next_deadline
-                if late > 0:  # a whole tick missed: skip ahead, never burst to catch up
-                    skipped = int(late // self.period) + 1
-                    self.stats.overruns += skipped
-                    next_deadline += skipped * self.period
-                if self._tick_index % 200 == 0:
-                    gc.collect(0)
+            self._loop()
+        except Exception:  # noqa: BLE001 - logged once with its traceback; then a safe stop
+            log.exception("internal error in the loop")
+            self._internal_error = True
+            self._emergency_stop()
         finally:
+            sys.setswitchinterval(switch)
             gc.enable()
             self._shutdown_bus()
-        return self.exit_code
+        self._finish_io()
+        return self._exit_status()
+
+    def _loop(self) -> None:
+        clock = self.clock
+        next_deadline = clock.now()
+        while not self._exit:
+            clock.wait_until(next_deadline)
+            start = clock.now()
+            work_start = time.perf_counter()
+            self.stats.jitter.add(start - next_deadline)
+            self.stats.starts.add(start)
+            self.stats.ticks += 1
+            try:
+                self._tick(start)
+            except Exception:  # noqa: BLE001 - a bug never leaves the robot without a stop
+                if self.state in ("stopping", "stopped"):
+                    raise  # the stop itself failed: run() turns torque off at once
+                log.exception("internal error in a tick; stopping")
+                self._internal_error = True
+                self.request_stop()
+            self.stats.work.add(time.perf_counter() - work_start)
+            next_deadline += self.period
+            late = clock.now() - next_deadline
+            if late > 0:  # a whole tick missed: skip ahead, never burst to catch up
+                skipped = int(late // self.period) + 1
+                self.stats.overruns += skipped
+                next_deadline += skipped * self.period
+            if self._tick_index % 200 == 0:
+                gc.collect(0)
+
+    def _emergency_stop(self) -> None:
+        """The loop itself failed: no ramp is possible; torque as configured, at once."""
+        self.ramp = None
+        self._finish_stop()
+
+    def _finish_io(self) -> None:
+        """After the loop (torque already as configured): let a recording's finish complete,
+        then apply the outcomes still waiting (they log what was saved and what was not)."""
+        done = self.io.close(LIMITS.save_seconds)
+        self._drain_inbox(limit=None)
+        if not done:
+            log.error("the recording was not finished within %g s (LIMITS.save_seconds): it is "
+                      "not saved", LIMITS.save_seconds)
+            self._lost_recordings.append("(unfinished)")
+        if self._rec is not None:  # still open: the loop ended without a stop (internal error)
+            self._lost_recordings.append(self._rec.name)
+            log.error("recording %s not saved: the loop ended", self._rec.name)
+            self._rec = None
+
+    def _exit_status(self) -> int:
+        if self._internal_error:
+            return EXIT_INTERNAL
+        wanted = "off" if self.cfg.stop.torque == "off" else "kept on"
+        if self.torque_state != wanted:
+            return EXIT_TORQUE_UNKNOWN
+        if self._lost_recordings:
+            log.error("not saved: %s", ", ".join(self._lost_recordings))
+            return EXIT_NOT_SAVED
+        return EXIT_OK
 
     def _tick(self, now: float) -> None:
-        """Commands, the state's step (the solve, then one Sync Write), the answer to the read
-        sent last tick, the next read. The answer is collected only after the solve, so it has
-        a whole tick to arrive instead of stalling the write (the bus collects it first itself
-        when anything is sent before)."""
+        """Outcomes of work done beside the loop, commands, the state's step (the solve, then
+        one Sync Write), the answer to the read sent last tick, the next read. The answer is
+        collected only after the solve, so it has a whole tick to arrive instead of stalling
+        the write (the bus collects it first itself when anything is sent before)."""
         self._tick_index += 1
+        self._drain_inbox(LIMITS.commands_per_tick)
         self._commands()
-        if self._stop_requested.is_set() and self.state not in ("stopping", "stopped"):
-            self._begin_stop()
+        if self._stop_requested.is_set():
+            self._log_stop_reasons()
+            if self.state not in ("stopping", "stopped"):
+                self._begin_stop()
         try:
             self._step(now)
         except BusError as exc:
@@ -311,6 +489,7 @@ class Daemon:
         try:
             tick = motion.step()
         except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
+            self._solver_failed = True
             self._fault(f"the solver failed ({type(exc).__name__}: {exc}); the last valid "
                         "goals are held")
             return
@@ -323,11 +502,12 @@ class Daemon:
         self.torques = tick.torque[self._servo_k]
         self.planned = tick.q[self.idx_q]
         if not (np.all(np.isfinite(sol.a)) and np.all(np.isfinite(goals))):
+            self._solver_failed = True
             self._fault("the solver returned a non-finite result; the last valid goals are held")
             return
         self._write(goals)
-        if self.recorder is not None:
-            self.recorder.add(tick.t, self._rec_q, self._rec_v, tick)
+        if self._rec is not None:
+            self._record_row(tick)
         for observe in self.tick_observers:
             observe(tick, self._rec_q, self._rec_v)
         self._rec_q, self._rec_v = motion.q.copy(), motion.v.copy()
@@ -432,8 +612,8 @@ class Daemon:
         previous = self.state
         self.state = "stopping"
         self._stop_deadline = self.clock.now() + self.cfg.stop.timeout
-        if self.recorder is not None:
-            self._record_stop()
+        if self._rec is not None:  # finished by the writer while the stop ramp runs
+            self._record_stop(None, "the daemon stops")
         if self.cfg.stop.action == "rest" and previous not in ("faulted",) and self.bus_open \
                 and self.torque_on:
             rest = self.robot.q0[self.idx_q].copy()
@@ -445,17 +625,38 @@ class Daemon:
             self.ramp = None
 
     def _finish_stop(self) -> None:
+        """Torque as configured, and the truth about it in `torque_state` and the log."""
         self.ramp = None
-        if self.bus_open:
-            try:
-                if self.cfg.stop.torque == "off":
-                    self.bus.torque(False)
-                    self.torque_on = False
-            except BusError as exc:
-                log.error("%s", exc)
         self.state = "stopped"
         self._exit = True
-        log.info("stopped; torque %s", "off" if not self.torque_on else "kept on")
+        if not self.bus_open:
+            self.torque_state = "unknown"
+            log.error("stopped; torque state unknown: the bus is gone, so torque could not be "
+                      "%s (the servos keep whatever they had)",
+                      "turned off" if self.cfg.stop.torque == "off" else "checked")
+            return
+        try:
+            if self.cfg.stop.torque == "off":
+                self.bus.torque(False)
+                self.torque_on = False
+        except BusError as exc:
+            for line in exc.lines:
+                log.error("%s", line)
+            self.torque_state = "unknown"
+            log.error("stopped; torque state unknown: turning torque off failed")
+            return
+        self.torque_state = "off" if not self.torque_on else "kept on"
+        log.info("stopped; torque %s (%d ticks)", self.torque_state, self.stats.ticks)
+
+    def _log_stop_reasons(self) -> None:
+        """Log every stop request not logged yet (a signal's handler only appends its name)."""
+        while self._stop_logged < len(self._stop_reasons):
+            why = self._stop_reasons[self._stop_logged]
+            self._stop_logged += 1
+            if self.state in ("stopping", "stopped") or self._stop_logged > 1:
+                log.warning("%s while stopping: the stop goes on", why)
+            else:
+                log.info("%s: stopping", why)
 
     def _shutdown_bus(self) -> None:
         if self.bus_open:
@@ -471,8 +672,11 @@ class Daemon:
                 cmd = self.commands.get_nowait()
             except queue.Empty:
                 return
+            self._cmd = cmd
             try:
                 reply = getattr(self, f"_cmd_{cmd.name}")(**cmd.args) or {"ok": True}
+                if reply is PENDING:  # the handler keeps `cmd` and finishes it later
+                    continue
             except BusError as exc:
                 reply = {"ok": False, "error": " ".join(exc.lines)}
                 self._bus_error(exc)
@@ -483,45 +687,89 @@ class Daemon:
             except Exception as exc:  # noqa: BLE001 - a command never takes the loop down
                 log.exception("command %s failed", cmd.name)
                 reply = {"ok": False, "error": f"{cmd.name}: internal error ({type(exc).__name__})"}
+            finally:
+                self._cmd = None
             cmd.finish(reply)
+
+    def _drain_inbox(self, limit: int | None) -> None:
+        """Apply outcomes of work done beside the loop (at most `limit`; None: all)."""
+        n = 0
+        while limit is None or n < limit:
+            try:
+                then, outcome = self.inbox.get_nowait()
+            except queue.Empty:
+                return
+            n += 1
+            try:
+                then(outcome)
+            except Exception:  # noqa: BLE001 - an outcome never takes the loop down
+                log.exception("applying the outcome of background work failed")
 
     def _cmd_target(self, track: str, value: list, duration: float = 1.0) -> dict:
         if self.motion is None:
             raise UserError("no motion yet (still starting)")
-        if self.motion.paused:
-            raise UserError("the choreography is paused: resume it first")
-        names = [t.name for t in self.motion.tracks]
-        if track not in names:
-            raise UserError(f"no track {track!r} (tracks: {', '.join(names)})")
-        tr = self.motion.track(track)
-        values = np.asarray(value, dtype=float)
-        if values.shape != (tr.trajectory.dim,) or not np.all(np.isfinite(values)):
-            raise UserError(f"track {track!r} takes {tr.trajectory.dim} finite numbers "
-                            f"(got {value!r})")
-        if not (isinstance(duration, int | float) and math.isfinite(duration) and
-                0 < duration <= 600):
-            raise UserError(f"duration must be in (0, 600] s (got {duration!r})")
-        t = self.motion.t
-        now = tr.trajectory.sample(t).value
-        tr.set_trajectory(Trajectory(np.array([t, t + duration]), np.vstack([now, values])))
-        return {"ok": True, "track": track, "from": now.tolist(), "to": values.tolist(),
-                "t": round(t, 4), "duration": duration}
+        return self.motion.set_target(track, value, duration).reply()
 
-    def _cmd_load(self, file: str) -> dict:
-        if not Path(file).is_file():
-            raise UserError(f"{file}: file not found")
-        choreo = load_choreography(file, self.robot)
-        if self.recorder is not None:
-            self._record_stop()
-        self.choreography = choreo
-        if self.motion is not None:
-            q = self.motion.q.copy()
-            paused = self.motion.paused
-            self.motion = Motion(self.robot, choreo, self.params, q=q,
-                                 lead=self.motion.compliance.lead)
-            if paused:
-                self.motion.pause()
+    def _cmd_load(self, file: str) -> object:
+        """Read, validate and build beside the loop (the file in a child process, the motion on
+        the load thread); the ready motion is swapped in at a tick boundary, and the reply comes
+        then. One load at a time."""
+        if not isinstance(file, str):
+            raise UserError(f"load: file must be a string (got {file!r})")
+        if self._loading is not None:
+            raise UserError(f"load: {self._loading} is still loading; one load at a time (wait "
+                            "for its reply)")
+        if self.motion is None:
+            raise UserError("no motion yet (still starting)")
+        if self.state in ("stopping", "stopped"):
+            raise UserError(f"cannot load while {self.state}")
+        cmd = self._cmd
+        assert cmd is not None
+        m = self.motion
+        q, v, lead = m.q.copy(), m.v.copy(), m.compliance.lead.copy()
+        directory, robot, params, loader = self.choreography_dir, self.robot, self.params, \
+            self.loader
+
+        def job() -> Motion:  # the load thread
+            path = choreography_file(directory, file)
+            choreo = loader.load(path, file)
+            return Motion(robot, choreo, params, q=q, v=v, lead=lead)
+
+        def then(outcome: Outcome) -> None:  # the loop, at a tick boundary
+            self._loading = None
+            cmd.finish(self._loaded(file, outcome))
+
+        if not self.loads.submit(job, then):
+            raise UserError("load: busy (try again)")
+        self._loading = file
+        return PENDING
+
+    def _loaded(self, file: str, outcome: Outcome) -> dict:
+        exc = outcome.error
+        if isinstance(exc, UserError):
+            return {"ok": False, "error": " ".join(exc.lines)}
+        if exc is not None:
+            log.error("load %s failed", file, exc_info=exc)
+            return {"ok": False, "error": f"load: internal error ({type(exc).__name__})"}
+        if self.state in ("stopping", "stopped") or self.motion is None:
+            return {"ok": False, "error": f"load: not applied (the daemon is {self.state})"}
+        self._swap(outcome.value)
+        choreo = self.choreography
+        log.info("loaded %s (%s, %.3g s)", file, choreo.name, choreo.duration)
         return {"ok": True, "choreography": choreo.name, "duration": choreo.duration}
+
+    def _swap(self, new: Motion) -> None:
+        """The new motion takes over from the current state (bounded work: `Motion.rebase`)."""
+        old = self.motion
+        assert old is not None
+        new.rebase(old)
+        if self._rec is not None:  # the arrays' columns (tracks) change with the choreography
+            self._record_stop(None, "a new choreography was loaded")
+        if old.paused:
+            new.pause()
+        self.motion = new
+        self.choreography = new.choreography
+        self._rec_q, self._rec_v = new.q.copy(), new.v.copy()
 
     def _cmd_pause(self) -> dict:
         if self.state != "running":
@@ -543,6 +791,11 @@ class Daemon:
         elif self.state == "faulted":
             if not self.bus_open:
                 raise UserError("the bus is gone; robotd resumes by itself when it is back")
+            if self._solver_failed and self.motion is not None:
+                # Targets held where the body is, at rest: the next ticks are well-posed (q is
+                # unchanged, so the ramp's target, the last valid goals, still matches).
+                self.motion.recover()
+                self._solver_failed = False
             self._recover("resume")
         else:
             raise UserError(f"nothing to resume while {self.state}")
@@ -566,34 +819,146 @@ class Daemon:
         self.torque_on = False
         return {"ok": True, "torque": False}
 
-    def _cmd_record(self, action: str, file: str | None = None) -> dict:
+    def _cmd_record(self, action: str, file: str | None = None) -> object:
+        """start: the writer creates the recording's files (inside the recordings directory)
+        and the reply comes when it did, or failed; the rows are buffered from this tick.
+        stop: the writer assembles the .npz and the reply comes when it is saved."""
         if action == "start":
-            if not file:
-                raise UserError("record start needs a file")
+            if not file or not isinstance(file, str):
+                raise UserError("record start needs a file (a .npz name inside "
+                                f"{self.recording_dir})")
             if self.motion is None:
                 raise UserError("no motion to record yet")
-            if self.recorder is not None:
-                self._record_stop()
-            self.recorder = Recorder(self.motion)
-            self.record_path = file
-            self._rec_q, self._rec_v = self.motion.q.copy(), self.motion.v.copy()
-            return {"ok": True, "recording": file}
+            if self.state in ("stopping", "stopped"):
+                raise UserError(f"cannot record while {self.state}")
+            if self._rec is not None:
+                self._record_stop(None, "a new recording starts")
+            return self._record_start(file)
         if action == "stop":
-            if self.recorder is None:
+            if self._rec is None:
+                if self._lost_recordings:
+                    lost = self._lost_recordings.pop()
+                    raise UserError(f"recording {lost} was not saved (see the log)")
                 raise UserError("not recording")
-            path, ticks = self._record_stop()
-            return {"ok": True, "file": path, "ticks": ticks}
+            self._record_stop(self._cmd, "record stop")
+            return PENDING
         raise UserError(f"record: start or stop (got {action!r})")
 
-    def _record_stop(self) -> tuple[str, int]:
-        rec, path = self.recorder, self.record_path
-        self.recorder, self.record_path = None, None
-        assert rec is not None and path is not None
-        ticks = len(rec.rows["t"])
-        if ticks:
-            rec.recording().save(path)
-        log.info("recorded %d ticks to %s", ticks, path)
-        return path, ticks
+    def _record_start(self, file: str) -> object:
+        assert self.motion is not None
+        cmd = self._cmd
+        recorder = StreamRecorder(self.motion, LIMITS.recording_chunk_ticks,
+                                  max(1, int(LIMITS.recording_seconds / self.period)))
+        rec = _Recording(file, recorder, self.recording_writer(file))
+
+        def then(outcome: Outcome) -> None:
+            if outcome.error is None:
+                if cmd is not None:
+                    cmd.finish({"ok": True, "recording": str(rec.writer.target)})
+                log.info("recording to %s", rec.writer.target)
+                return
+            rec.failed = True
+            if self._rec is rec:
+                self._rec = None
+            error = self._record_error(rec, outcome.error)
+            if cmd is not None:
+                cmd.finish({"ok": False, "error": error})
+
+        if not self.io.submit(rec.writer.open, then):
+            raise UserError("record: busy writing (try again)")
+        self._rec = rec
+        self._rec_q, self._rec_v = self.motion.q.copy(), self.motion.v.copy()
+        return PENDING
+
+    def _record_error(self, rec: _Recording, exc: BaseException) -> str:
+        """One line for a recording that cannot be written; logged (with the traceback when it
+        is not an OSError or a user error)."""
+        if isinstance(exc, UserError):
+            error = " ".join(exc.lines)
+        elif isinstance(exc, OSError):
+            error = f"recording {rec.name} not saved: {exc.strerror or exc}"
+        else:
+            log.error("recording %s failed", rec.name, exc_info=exc)
+            error = f"recording {rec.name} not saved: internal error ({type(exc).__name__})"
+        log.error("%s", error)
+        return error
+
+    def _record_row(self, tick: Any) -> None:
+        """This tick's row into the chunk (no I/O); a full chunk goes to the writer."""
+        rec = self._rec
+        assert rec is not None
+        chunk = rec.recorder.add(tick.t, self._rec_q, self._rec_v, tick)
+        if chunk is not None:
+            writer = rec.writer
+
+            def append() -> None:
+                if not rec.failed and writer.parts is not None:
+                    writer.append(chunk)
+
+            if not self.io.submit(append, lambda outcome: self._record_failed(rec, outcome)):
+                self._record_failed(rec, Outcome(error=OSError(
+                    f"the disk is too slow: more than {LIMITS.recording_chunks_waiting} chunks "
+                    "waiting (LIMITS.recording_chunks_waiting)")))
+        if rec.recorder.full and self._rec is rec:
+            log.warning("recording %s reached %g s (LIMITS.recording_seconds): stopped",
+                        rec.name, LIMITS.recording_seconds)
+            self._record_stop(None, "LIMITS.recording_seconds")
+
+    def _record_failed(self, rec: _Recording, outcome: Outcome) -> None:
+        if outcome.error is None or rec.failed:
+            return
+        rec.failed = True
+        if self._rec is rec:
+            self._rec = None
+        self._record_error(rec, outcome.error)
+        self._lost_recordings.append(rec.name)
+        self.io.submit(rec.writer.discard, lambda _: None)
+
+    def _record_stop(self, cmd: Command | None, why: str) -> None:
+        """Hand the last rows and the finish to the writer; the outcome is logged and, when a
+        client asked (`cmd`), replied. A recording no client hears about that is not saved
+        makes the exit status EXIT_NOT_SAVED."""
+        rec = self._rec
+        assert rec is not None
+        self._rec = None
+        tail = rec.recorder.tail()
+        writer, meta = rec.writer, rec.recorder.meta
+
+        def finish() -> int:
+            if rec.failed:
+                raise OSError("an earlier write failed")
+            if writer.parts is None:
+                raise OSError("its file could not be created")
+            if tail is not None:
+                writer.append(tail)
+            if not writer.rows:
+                writer.discard()
+                return 0
+            writer.finish(meta)
+            return writer.rows
+
+        def then(outcome: Outcome) -> None:
+            if outcome.error is None:
+                ticks = outcome.value
+                where = str(writer.target) if ticks else None
+                log.info("recorded %d ticks%s (%s)", ticks, f" to {where}" if where else "", why)
+                if cmd is not None:
+                    cmd.finish({"ok": True, "file": where, "ticks": ticks})
+                return
+            already = rec.failed
+            rec.failed = True
+            error = (f"recording {rec.name} not saved (see the log)" if already else
+                     self._record_error(rec, outcome.error))
+            if cmd is not None:
+                with contextlib.suppress(ValueError):
+                    self._lost_recordings.remove(rec.name)
+                cmd.finish({"ok": False, "error": error})
+            elif not already:
+                self._lost_recordings.append(rec.name)
+            self.io.submit(writer.discard, lambda _: None)
+
+        if not self.io.submit(finish, then):
+            then(Outcome(error=OSError("the writer is busy (LIMITS.recording_chunks_waiting)")))
 
     def _cmd_shutdown(self) -> dict:
         self.request_stop()
@@ -601,62 +966,42 @@ class Daemon:
 
     # --- status -----------------------------------------------------------------------------
     def _status_line(self) -> str:
-        s = self.stats.summary()
-        return f"{self.state} {s['rate_hz'] or 0:.1f} Hz" + (f": {self.reason}"
-                                                             if self.reason else "")
+        rate = self.stats.rate()
+        return f"{self.state} {rate or 0:.1f} Hz" + (f": {self.reason}" if self.reason else "")
 
     def _publish(self, now: float) -> None:
-        """Hand a snapshot to the socket thread (every 50 ms); the socket thread formats it."""
+        """Hand a snapshot to the socket thread (every 50 ms); the socket thread formats it.
+        Cheap, and nothing in it is shared with the loop: copies or immutable values (a
+        Present is made anew by each read and never changed)."""
         if now - self._last_status < 0.05 and self.state == self._snapshot.get("state"):
             return
         self._last_status = now
+        sol = self.solution
+        view = None if sol is None else SolutionView(
+            tuple(float(x) for x in sol.zmp), float(sol.zmp_margin), bool(sol.valid),
+            dict(sol.track_errors), float(sol.track_scale), tuple(sol.gave_way))
+        rec = self._rec
         snapshot = {"state": self.state, "reason": self.reason, "now": now,
-                    "stats": self.stats, "solution": self.solution, "present": self.present,
+                    "stats": self.stats.snapshot(), "solution": view, "present": self.present,
                     "goals": self.goals.copy(), "torques": self.torques.copy(),
                     "planned": self.planned.copy(),
                     "last_seen": dict(self.last_seen),
                     "t": None if self.motion is None else self.motion.t,
                     "corrected": self.corrected, "invalid": self.invalid,
-                    "torque": self.torque_on, "recording": self.record_path,
+                    "torque": self.torque_on,
+                    "recording": None if rec is None else rec.name,
+                    "recorded_ticks": None if rec is None else rec.recorder.ticks,
+                    "loading": self._loading,
                     "choreography": self.choreography.name}
         with self._status_lock:
             self._snapshot = snapshot
         if self.notifier.watchdog_interval and now - self._last_watchdog >= \
                 self.notifier.watchdog_interval:
             self._last_watchdog = now
-            self.notifier.watchdog()
+            self.notifier.watchdog()  # from the tick itself: only while the loop really ticks
             self.notifier.status(self._status_line())
 
     def status(self) -> dict:
-        """The status object (socket thread): state, loop and solver figures, ZMP, servos."""
-        with self._status_lock:
-            snap = dict(self._snapshot)
-        if "stats" not in snap:
-            return {"state": snap.get("state", self.state), "reason": self.reason}
-        sol, present, now = snap["solution"], snap["present"], snap["now"]
-        servos = []
-        for k, j in enumerate(self.joints):
-            st = present.servos.get(j.id) if present else None
-            seen = snap["last_seen"][j.id]
-            servos.append({
-                "id": j.id, "joint": j.name,
-                "present": None if st is None or st.position is None else round(st.position, 5),
-                "goal": round(float(snap["goals"][k]), 5),
-                "planned": (round(float(snap["planned"][k]), 5)
-                            if np.isfinite(snap["planned"][k]) else None),
-                "planned_torque": (round(float(snap["torques"][k]), 4)
-                                   if np.isfinite(snap["torques"][k]) else None),
-                "temperature": None if st is None else st.temperature,
-                "error": 0 if st is None else st.error,
-                "missing_ms": round(1e3 * (now - seen), 1) if seen else None})
-        return {"state": snap["state"], "reason": snap["reason"], **snap["stats"].summary(),
-                "choreography": snap["choreography"],
-                "t": None if snap["t"] is None else round(snap["t"], 4),
-                "zmp": None if sol is None else [round(float(x), 5) for x in sol.zmp],
-                "zmp_margin": None if sol is None else round(float(sol.zmp_margin), 5),
-                "valid": None if sol is None else bool(sol.valid),
-                "corrected_ticks": snap["corrected"], "invalid_ticks": snap["invalid"],
-                "tracks": None if sol is None else {k: round(v, 6) for k, v in
-                                                    sol.track_errors.items()},
-                "torque": snap["torque"], "recording": snap["recording"],
-                "read": None if present is None else present.method, "servos": servos}
+        """The status object (socket thread): state, loop and solver figures, ZMP, servos, from
+        the last snapshot the loop published (it replaces the snapshot, never mutates it)."""
+        return format_status(self._snapshot, self.joints, self.clock.now())

@@ -1,18 +1,50 @@
 """`robotd run`: build the robot, the bus and the daemon, serve the control socket, handle
-signals, and run the loop until it stops. Called by `robotd.cli`."""
+signals, and run the loop until it stops. Called by `robotd.cli`.
+
+Signals: TERM, INT, HUP and QUIT all begin the same safe stop (the stop ramp, torque as
+configured; the signal is logged); another one while stopping is logged and changes nothing.
+USR1 prints every thread's stack (faulthandler). The exit status is `Daemon.run`'s (EXIT_* in
+`robotd.daemon.loop`): 0 clean stop with torque as configured, 1 internal error, 2 start-up
+failure, 3 torque state unknown or not as configured (the bus gone), 4 a recording not saved.
+"""
 
 from __future__ import annotations
 
 import argparse
+import logging
+import os
+import signal
+from pathlib import Path
 
 from robotd.cli_common import choreography_for, need_mujoco
 from robotd.errors import UserError
 from robotd.model.robot import load_robot
 
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP, signal.SIGQUIT)
+
+log = logging.getLogger("robotd")
+
+
+def _directory(flag: str | None, configured: str, config_path: Path) -> Path:
+    """A flag's directory, else the config's (relative: to the config file's directory)."""
+    if flag:
+        return Path(flag).absolute()
+    path = Path(configured)
+    return path if path.is_absolute() else (config_path.parent / path).absolute()
+
+
+def install_signal_handlers(request_stop) -> None:
+    """Every stop signal begins the same safe stop; the handler only records the signal (the
+    loop logs it at its next tick)."""
+
+    def handler(signum: int, _frame) -> None:
+        request_stop(f"signal {signal.Signals(signum).name}")
+
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, handler)
+
 
 def run(args: argparse.Namespace) -> int:
-    import signal
-
     from robotd.bus.dynamixel import DynamixelBus
     from robotd.daemon import Daemon
     from robotd.daemon.logs import setup
@@ -24,6 +56,16 @@ def run(args: argparse.Namespace) -> int:
     faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID` prints every thread's stack
     robot = load_robot(args.config)
     choreo = choreography_for(robot, args.choreography)
+    files = robot.config.control.files
+    choreography_dir = _directory(args.choreography_dir, files.choreographies,
+                                  Path(robot.path))
+    recording_dir = _directory(args.recording_dir, files.recordings,
+                               Path(robot.path))
+    try:
+        os.makedirs(recording_dir, exist_ok=True)
+    except OSError as exc:  # not fatal: `record start` says so when it is used
+        log.warning("recording directory %s: %s (record start will fail)", recording_dir,
+                    exc.strerror or exc)
     b = robot.config.bus
     if args.sim:
         if args.port:
@@ -35,18 +77,16 @@ def run(args: argparse.Namespace) -> int:
     else:
         bus = DynamixelBus(robot.joints, args.port or b.port, b.baudrate, b.protocol,
                            b.return_delay, b.latency_timer)
-    daemon = Daemon(robot, bus, choreo, args.rate, args.duration)
+    daemon = Daemon(robot, bus, choreo, args.rate, args.duration,
+                    choreography_dir=choreography_dir, recording_dir=recording_dir)
+    install_signal_handlers(daemon.request_stop)
     server = ControlServer(daemon, args.socket or robot.config.control.socket)
     server.start()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: daemon.request_stop())
-    import logging
-
-    log = logging.getLogger("robotd")
     where = (f"the simulated robot ({bus.world.source})" if args.sim else
              f"{args.port or b.port} at {b.baudrate} bit/s")
     log.info("robotd %s: %s, %d servos on %s, socket %s", __import__("robotd").__version__,
              robot.name, len(bus.joints), where, server.path)
+    log.info("choreographies from %s, recordings into %s", choreography_dir, recording_dir)
     try:
         return daemon.run()
     finally:

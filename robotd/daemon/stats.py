@@ -18,6 +18,11 @@ class Ring:
     def values(self) -> np.ndarray:
         return self.data[: min(self.n, len(self.data))].copy()
 
+    def copy(self) -> Ring:
+        other = Ring.__new__(Ring)
+        other.data, other.n = self.data.copy(), self.n
+        return other
+
     def percentiles(self, *qs: float) -> list[float | None]:
         v = self.values()
         return [float(np.percentile(v, q)) if len(v) else None for q in qs]
@@ -35,6 +40,14 @@ class LoopStats:
         self.starts = Ring(512)  # monotonic tick starts, for the achieved rate
         self.overruns = 0  # ticks that began a whole period late (skipped, never bursted)
         self.ticks = 0
+
+    def snapshot(self) -> LoopStats:
+        """A copy for another thread (the status): the loop goes on adding to its own rings
+        (a few tens of kB copied; cheap next to a tick)."""
+        other = LoopStats.__new__(LoopStats)
+        for name, value in vars(self).items():
+            setattr(other, name, value.copy() if isinstance(value, Ring) else value)
+        return other
 
     def rate(self) -> float | None:
         s = np.sort(self.starts.values())

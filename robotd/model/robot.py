@@ -12,6 +12,7 @@ from robotd.bus.servo_model import ServoModel
 from robotd.config.load import LoadedConfig, load_config
 from robotd.config.schema import RobotConfig
 from robotd.model.build import build_model
+from robotd.yamlio import Source
 
 _FRAME_PREFERENCE = (pin.FrameType.OP_FRAME, pin.FrameType.BODY, pin.FrameType.JOINT,
                      pin.FrameType.FIXED_JOINT)
@@ -185,7 +186,30 @@ def _assemble(loaded: LoadedConfig, model: pin.Model) -> Robot | None:
     q0 = _initial_pose(loaded, model, joints, contacts, free)
     if len(src.problems) > start_problems or q0 is None:
         return None
+    if not _mass_ok(model, q0, free, src):
+        return None
     return Robot(cfg.name, src.path, cfg, model, joints, passive, contacts, q0, not free)
+
+
+def _mass_ok(model: pin.Model, q0: np.ndarray, free: bool, src: Source) -> bool:
+    """The model can be moved by forces: positive total mass and, for a floating base, a
+    non-singular 6×6 inertia of the whole robot about its base (the solver solves with it)."""
+    total = float(sum(inertia.mass for inertia in model.inertias))
+    if not total > 0:
+        src.problem(("model",), "the robot has no mass (every link's mass is 0)",
+                    expected="links with mass > 0 kg")
+        return False
+    if not free:
+        return True
+    base = pin.crba(model, model.createData(), q0)[:6, :6]
+    base = 0.5 * (base + base.T)
+    eig = np.linalg.eigvalsh(base)
+    if not np.all(np.isfinite(eig)) or eig[0] <= 1e-9 * max(float(eig[-1]), 1e-300):
+        src.problem(("model",), "the robot's inertia about its floating base is singular (all "
+                    "its mass on one point or line, no rotational inertia)",
+                    expected="links with rotational inertia, or mass spread in space")
+        return False
+    return True
 
 
 def _initial_pose(loaded: LoadedConfig, model: pin.Model, joints: list[Joint],

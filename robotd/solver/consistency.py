@@ -35,31 +35,41 @@ def signed_margin(poly: np.ndarray, p, edges: list | None = None) -> float:
 
 
 def shrink(poly: np.ndarray, margin: float) -> np.ndarray:
-    """The convex polygon moved inward by `margin` (every edge offset, corners re-intersected).
-    A polygon too small for the margin collapses toward its centroid. (Plain Python: a few
-    corners, where numpy's per-call cost is all there is.)"""
+    """The convex polygon moved inward by `margin`: the points at least `margin` inside every
+    edge, i.e. the polygon clipped by each edge's half-plane moved inward (Sutherland–Hodgman).
+    Short edges (a sole's chamfered corners) vanish instead of turning inside out, so the result
+    is convex and counter-clockwise. A polygon too small for the margin collapses to its
+    centroid. (Plain Python: a few corners, where numpy's per-call cost is all there is.)"""
     if margin <= 0 or len(poly) < 3:
         return poly
     pts = poly.tolist()
-    lines = []  # each edge moved inward: (point, direction)
-    for (ax, ay), (bx, by) in zip(pts, pts[1:] + pts[:1], strict=True):
-        dx, dy = bx - ax, by - ay
-        k = margin / math.hypot(dx, dy)
-        lines.append((ax - k * dy, ay + k * dx, dx, dy))
-    out = []
-    for (p1x, p1y, d1x, d1y), (p2x, p2y, d2x, d2y) in zip(lines[-1:] + lines[:-1], lines,
-                                                          strict=True):
-        den = d1x * d2y - d1y * d2x  # previous edge × this edge
-        if abs(den) < 1e-12:
-            out.append((p2x, p2y))
-            continue
-        t = ((p2x - p1x) * d2y - (p2y - p1y) * d2x) / den
-        out.append((p1x + t * d1x, p1y + t * d1y))
+    region = [tuple(p) for p in pts]
+    for ax, ay, nx, ny in polygon_edges(poly):
+        kept = []
+        for k, (cx, cy) in enumerate(region):
+            dx, dy = region[k - 1]  # the edge d → c of the region so far
+            c_in = nx * (cx - ax) + ny * (cy - ay) - margin
+            d_in = nx * (dx - ax) + ny * (dy - ay) - margin
+            if (c_in >= 0) != (d_in >= 0):  # it crosses the moved edge: keep the crossing
+                s = d_in / (d_in - c_in)
+                kept.append((dx + s * (cx - dx), dy + s * (cy - dy)))
+            if c_in >= 0:
+                kept.append((cx, cy))
+        region = kept
+        if len(region) < 3:
+            break
     cx = sum(x for x, _ in pts) / len(pts)
     cy = sum(y for _, y in pts) / len(pts)
-    if signed_margin(poly, (cx, cy)) <= margin:
+    # Drop repeated corners (a moved edge through a corner keeps it twice) and start at the
+    # corner nearest the polygon's first, as the corners of the polygon go.
+    region = [p for k, p in enumerate(region)
+              if abs(p[0] - region[k - 1][0]) + abs(p[1] - region[k - 1][1]) > 1e-12]
+    if len(region) < 3 or signed_margin(poly, (cx, cy)) <= margin:
         return np.array([(cx, cy)] * 3)
-    return np.array(out)
+    x0, y0 = pts[0]
+    first = min(range(len(region)), key=lambda k: (region[k][0] - x0) ** 2
+                + (region[k][1] - y0) ** 2)
+    return np.array(region[first:] + region[:first])
 
 
 def clamp_into(poly: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -78,7 +88,7 @@ def clamp_into(poly: np.ndarray, p: np.ndarray) -> np.ndarray:
         ex, ey = bx - ax, by - ay
         t = min(max(((px - ax) * ex + (py - ay) * ey) / max(ex * ex + ey * ey, 1e-18), 0.0), 1.0)
         cx, cy = ax + t * ex, ay + t * ey
-        d = (px - cx) ** 2 + (py - cy) ** 2
+        d = (px - cx) * (px - cx) + (py - cy) * (py - cy)  # (inf, not OverflowError, when far)
         if d < best_d:
             best, best_d = (cx, cy), d
     return np.array(best)
@@ -199,7 +209,10 @@ def check(wrench: np.ndarray, polygon: np.ndarray, mu: float, com: np.ndarray,
     moment the soles cannot resist turns the robot on its feet), and two margins that are not
     validity but trigger the correction: the ZMP nearer the edge than `zmp_margin` ("margin": a
     plan on the very edge tips the real robot, whose servos lag and sag) and the capture-point
-    viability margin."""
+    viability margin ("capture": the capture point nearer than `capture_margin` to the edge of
+    the polygon shrunk by `zmp_margin`, the ZMP's own region: measured from the polygon itself,
+    with both margins 15 mm, the steering began only where the ZMP could no longer get ahead
+    of the capture point, and a CoM thrown at the toes ran away)."""
     fx, fy, fz, nx, ny, nz = wrench.tolist()
     den = fz if abs(fz) > 1e-9 else 1e-9
     zx, zy = (-ny + z0 * fx) / den, (nx + z0 * fy) / den
@@ -225,7 +238,7 @@ def check(wrench: np.ndarray, polygon: np.ndarray, mu: float, com: np.ndarray,
             failed.append("yaw")
     if 0 <= margin < zmp_margin:
         failed.append("margin")
-    if check_capture and xi_margin < capture_margin:
+    if check_capture and xi_margin < zmp_margin + capture_margin:
         failed.append("capture")
     return Check(wrench, zmp, margin, xi, xi_margin, failed)
 
@@ -237,14 +250,20 @@ def admissible_wrench(chk: Check, polygon: np.ndarray, mu: float, mass: float, c
     figure as one rigid body. Returns (w*, corrected ZMP) in world coordinates about the origin.
 
     - f_z is clamped from below (the ground must push at least `fz_min_ratio` m g);
-    - the ZMP is pushed back into the polygon (shrunk by `zmp_margin`), by changing the horizontal
-      force so that the horizontal moment about the CoM (the rate of change of the centroidal
-      angular momentum) stays as the motion asked: the ZMP moves because the CoM accelerates
-      differently (the ankle strategy), not because the trunk is spun (a moment alone would
-      need angular accelerations a small body cannot give);
-    - when the capture point left its margin, the ZMP is chosen to drive it back inside:
-      p = ξ + k (ξ − ξ_ref), ξ_ref the capture point clamped `capture_target` inside, and the
-      horizontal force is made consistent with it, f_xy = m ω² (c − p)_xy;
+    - the ZMP is pushed back into the polygon shrunk by `zmp_margin` (to the nearest point);
+    - when the capture point left its margin (`check`: measured inside that shrunk polygon,
+      since the ZMP can go no further out), the ZMP is chosen to drive it back inside
+      instead: p = ξ + k (ξ − ξ_ref), ξ_ref the capture point clamped `capture_target` inside
+      the support polygon (measured from the polygon itself, the steering keeps its gentleness:
+      from the shrunk polygon, the OP3's fast sway was steered hard enough to slide its feet
+      4.5 cm in MuJoCo);
+    - either way the horizontal force is the one consistent with that ZMP for the figure as one
+      rigid body, f_xy = m ω² (c − p)_xy: the ZMP moves because the CoM accelerates
+      differently (the ankle strategy), and the moment about the CoM is that of f through p
+      (nothing spins the body). Keeping instead the moment about the CoM the motion asked for
+      (as before issue 13) made the correction start from a spinning body: a CoM thrown at a
+      sole's side edge got its sideways acceleration by rolling the OP3's trunk, tick after
+      tick, until it met its tilt limit and no correction fitted `max_acceleration` any more;
     - the tangential force is scaled into the friction cone (with a 10 % margin);
     - the yaw moment about the ZMP is kept, limited to 90 % of what friction resists there
       (`yaw_capacity`)."""
@@ -257,19 +276,10 @@ def admissible_wrench(chk: Check, polygon: np.ndarray, mu: float, mass: float, c
         xi = chk.capture_point
         xi_ref = clamp_into(shrink(polygon, capture_target), xi)
         p = clamp_into(inner, xi + capture_gain * (xi - xi_ref))
-        omega2 = GRAVITY / max(com[2] - z0, 1e-3)
-        f_xy = mass * omega2 * (com[:2] - p)
     else:
         p = clamp_into(inner, p_old)
-        # A wrench with its ZMP at p (force f through p, plus a yaw moment) has the moment
-        # (p − c) × f about the CoM; its horizontal part is n_c for this f_xy.
-        h = z0 - com[2]
-        n_c = n[:2] - [com[1] * f[2] - com[2] * f[1], com[2] * f[0] - com[0] * f[2]]
-        if abs(h) > 1e-6:
-            f_xy = np.array([n_c[1] + (p[0] - com[0]) * fz,
-                             (p[1] - com[1]) * fz - n_c[0]]) / h
-        else:
-            f_xy = f[:2]
+    omega2 = GRAVITY / max(com[2] - z0, 1e-3)
+    f_xy = mass * omega2 * (com[:2] - p)
     limit = 0.9 * mu * fz
     norm = float(np.hypot(*f_xy))
     if norm > limit:

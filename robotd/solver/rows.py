@@ -12,6 +12,10 @@ acceleration and damps its speed instead of racing after a target it cannot reac
 drive the rest of the body ever faster to keep up).
 
 Levels, in order: strict (the contacts, then tracks of priority `high`), tracks (`low`), posture.
+
+The drive of each row, K_p clip(r_d − r) + [r̈_d + K_d ṙ_d] (weighted like the row), is kept in
+`drive` after `assemble`: a fallback of the solver scales it back for the tracks that give way
+(`yielding`), which leaves them only their damping −K_d J v: they brake.
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from robotd.solver.consistency import clamp_into, polygon_edges, shrink, signed_margin
 
 if TYPE_CHECKING:
     from robotd.solver.kinematics import Kinematics
@@ -80,16 +86,46 @@ class RowStack:
                        for i, (t, sl) in enumerate(zip(self.items, self.slices, strict=True))]
         self._constant = [(t, sl) for t, sl in zip(self.items, self.slices, strict=True)
                           if t.constant_jacobian]
+        self.drive = np.zeros(m)
+        self.damping = np.zeros(m)  # K_d J v of each row (weighted), after `assemble`
+        # The tracks whose horizontal target is held inside the support (`assemble`: the CoM).
+        self._in_support = [(i, sl, t) for i, (t, sl) in enumerate(zip(self.items, self.slices,
+                                                                        strict=True))
+                            if t.in_support]
+        self.held: tuple[str, ...] = ()  # after `assemble`: the tracks held inside
+        # The rows that give way in a fallback: the choreography's tracks (not the contacts,
+        # nor the balance tracks robotd adds), or every track.
+        n_contacts = len(contacts)
+        self._yield_rows: dict[bool, tuple[np.ndarray, tuple[str, ...]]] = {}
+        for everything in (False, True):
+            mask = np.zeros(m, dtype=bool)
+            names = []
+            for k, (t, sl) in enumerate(zip(self.items, self.slices, strict=True)):
+                if k < n_contacts or (t.balance and not everything):
+                    continue
+                mask[sl] = True
+                names.append(t.name)
+            mask.flags.writeable = False
+            self._yield_rows[everything] = (mask, tuple(names))
 
     @staticmethod
     def signature_of(tracks: Sequence[Track]) -> list[tuple]:
         """What of the tracks shapes a stack besides their identity."""
         return [(t.priority, t.weight, t.gains, t.n_rows) for t in tracks]
 
-    def assemble(self, kin: Kinematics, t: float, v: np.ndarray, weighted: bool = True
+    def assemble(self, kin: Kinematics, t: float, v: np.ndarray, weighted: bool = True,
+                 support: np.ndarray | None = None, margin: float = 0.0
                  ) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
         """(J, r̈_ref − J̇v, |error| per track) at time t; J and the right-hand side multiplied
-        by the tracks' weights when `weighted`."""
+        by the tracks' weights when `weighted`.
+
+        `support` (the convex support polygon, world xy): the CoM tracks' targets are held at
+        least `margin` inside it. A CoM can only rest where the ZMP can be, so a target further
+        out (a CoM thrown at a sole's edge, or beyond it) is pulled toward the nearest point of
+        the polygon shrunk by `margin` instead, without its feed-forward: otherwise the track
+        keeps asking for an acceleration the ground cannot give, the correction lets it be made
+        by spinning the body, and the spin grows until no motion is consistent. The error
+        reported stays the one to the target as given; the tracks held are in `held`."""
         if self._constant:
             for track, sl in self._constant:
                 self.jac[sl] = track.compute_jacobian(kin)
@@ -100,22 +136,50 @@ class RowStack:
             if target is not None:
                 moving.append((i, sl, target))
         e = self.error
+        held: dict[int, float] = {}  # track index → |error| to the target as given
+        if support is not None and len(support) >= 3 and self._in_support:
+            edges = polygon_edges(support)
+            for i, sl, track in self._in_support:
+                goal = track.target(t).value[:2]
+                if signed_margin(support, goal, edges) >= margin:
+                    continue  # inside the shrunk polygon (cheaper than building it)
+                inside = clamp_into(shrink(support, margin), goal)
+                held[i] = math.sqrt(float(e[sl] @ e[sl]))
+                e[sl.start: sl.start + 2] += inside - goal  # r_d − r toward the held target
+            if held:
+                moving = [item for item in moving if item[0] not in held]
+        self.held = tuple(self.names[i] for i in held)
         e2 = e * e
         g_limit = self._g_limit
         part = g_limit / np.maximum(np.sqrt(np.add.reduceat(e2, self._g_start)), g_limit)
         rhs = self.kp * e
         rhs *= part[self._row_part]
-        rhs -= self.kd * (self.jac @ v)
+        drive = self.drive
+        drive[:] = rhs
+        damping = self.damping
+        np.multiply(self.kd, self.jac @ v, out=damping)
+        rhs -= damping
         rhs -= self.drift
         t_sq = np.add.reduceat(e2, self._t_start).tolist()
         for i, sl, target in moving:
             if t_sq[i] <= self._t_limit2[i]:
-                rhs[sl] += target.acceleration + self.kd[sl.start] * target.velocity
+                feedforward = target.acceleration + self.kd[sl.start] * target.velocity
+                rhs[sl] += feedforward
+                drive[sl] += feedforward
         if self._report_mask is not None:
             t_sq = np.add.reduceat(e2 * self._report_mask, self._t_start).tolist()
         errors = dict(zip(self.names, map(math.sqrt, t_sq), strict=True))
+        for i, norm in held.items():
+            errors[self.names[i]] = norm
         if weighted and self.weights is not None:
             np.multiply(self.jac, self._wcol, out=self._wjac)
             rhs *= self.weights
+            drive *= self.weights
+            damping *= self.weights
             return self._wjac, rhs, errors
         return self.jac, rhs, errors
+
+    def yielding(self, everything: bool) -> tuple[np.ndarray, tuple[str, ...]]:
+        """(row mask, track names) of the tracks that give way in a fallback: the
+        choreography's tracks (`everything` False) or every track, never the contacts."""
+        return self._yield_rows[everything]

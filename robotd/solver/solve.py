@@ -1,6 +1,8 @@
 """The consistency solver, one tick: strict rows exactly (eqs. 1–3), tracks by SR-inverse in their
 null space (4–7), a posture level beneath, joint-range rows, the consistency check (8) and, when it
-fails, the rigid-body correction of section 3 with the capture-point margin of METHOD.md.
+fails, the rigid-body correction of section 3 with the capture-point margin of METHOD.md, and
+when the correction is rejected, a fallback in which the tracks give way (never the motion that
+failed).
 
 `solve` is a pure function of (workspace, state, tracks, contacts, params): the workspace only
 holds Pinocchio scratch buffers for the model.
@@ -51,6 +53,12 @@ class SolverParams:
     limit_zone: float = 0.15  # rad before a range bound where a joint's weight falls …
     limit_scale_min: float = 0.1  # … to this
     max_tilt: float | None = 0.26  # rad: the base never leans further from upright (free base)
+    # The fallback when a correction is rejected: the share of their drive the choreography's
+    # tracks keep in each try, before every track is tried braking (see `_fallback`).
+    fallback_scales: tuple[float, ...] = (0.5, 0.0)
+    # CoM targets are held inside the support polygon shrunk by zmp_margin + capture_margin
+    # (`RowStack.assemble`): a CoM cannot rest where the ZMP cannot be.
+    com_in_support: bool = True
 
     @classmethod
     def from_robot(cls, robot: Robot, rate_hz: float | None = None, **overrides) -> SolverParams:
@@ -98,6 +106,11 @@ class Solution:
     limited: list[str] = field(default_factory=list)  # joints held at a range bound this tick,
     # and "base_tilt" when the base was held at its tilt limit
     active: tuple[tuple[int, int], ...] = ()  # the joint-range rows, for the next tick's State
+    # (only those of the θ̈ returned: nothing of a rejected or discarded try)
+    track_scale: float = 1.0  # share of their drive the tracks in `gave_way` kept: 1 normally,
+    # less when the fallback ran (the correction was rejected) and they gave way this tick
+    gave_way: tuple[str, ...] = ()  # the tracks that gave way this tick: CoM tracks whose
+    # target was held inside the support, and the tracks the fallback scaled back
 
 
 class Workspace:
@@ -225,99 +238,234 @@ def _rows(ws: Workspace, kin: Kinematics, t: float, tracks: Sequence[Track],
     errors.update(errs)
     return _Rows.split(stack, jac.copy(), rhs.copy())
 
+@dataclass
+class _ActiveSet:
+    """The joint-range rows of one try: joint index → the θ̈ it is held at and the bound's side
+    (+1 upper, −1 lower), and the other bound rows (the base's tilt, once it binds)."""
+
+    limits: dict[int, float] = field(default_factory=dict)
+    sides: dict[int, int] = field(default_factory=dict)
+    bounds: list[tuple[np.ndarray, float]] = field(default_factory=list)
+
+    def copy(self) -> _ActiveSet:
+        return _ActiveSet(dict(self.limits), dict(self.sides), list(self.bounds))
+
+    def warm_start(self) -> tuple[tuple[int, int], ...]:
+        """The rows for the next tick's `State.active`."""
+        return tuple((j, self.sides[j]) for j in sorted(self.limits))
+
+
+@dataclass
+class _Problem:
+    """What every try of one tick shares: the state, the rows' Jacobian (their right-hand side
+    is the try's), the joint box and the tilt row."""
+
+    ws: Workspace
+    params: SolverParams
+    stack: RowStack
+    jac: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    scale: np.ndarray
+    tilt: tuple[np.ndarray, float] | None
+
+
+@dataclass
+class _Support:
+    """What the consistency check needs besides θ̈: the support polygon, friction, the CoM."""
+
+    polygon: np.ndarray
+    mu: float
+    com: np.ndarray
+    vcom: np.ndarray
+
+
+@dataclass
+class _Levels:
+    """The levels solved with their joint-range rows (`_solve_levels`)."""
+
+    a: np.ndarray
+    damping: float  # SR-inverse k of the track level
+    manipulability: float
+    rank: int  # of the strict rows
+    clipped: bool  # rows could not all be met: some joint was clipped to max_acceleration
+    active: _ActiveSet  # the range rows this θ̈ was solved with (and only those)
+
+
+@dataclass
+class _Try:
+    """One try at the tick: the levels solved, checked and, when the check failed, corrected."""
+
+    levels: _Levels
+    check: Check  # of the final θ̈
+    failed: list[str]  # the checks the uncorrected θ̈ failed
+    corrected: bool  # the correction ran and its θ̈ is `levels`
+    rejected: bool  # the correction was needed, and every try of it was rejected
+    track_scale: float = 1.0  # the drive the tracks in `gave_way` kept
+    gave_way: tuple[str, ...] = ()
+
+    @property
+    def valid(self) -> bool:
+        return not any(f in _VALIDITY for f in self.check.failed)
+
+    @property
+    def ok(self) -> bool:
+        """Valid, and no correction it needed was rejected."""
+        return self.valid and not self.rejected
+
+
+_NO_CHECK = Check(np.full(6, np.nan), np.full(2, np.nan), np.nan, np.full(2, np.nan), np.nan, [])
+
 
 def solve(ws: Workspace, state: State, tracks: Sequence[Track],
           contacts: Sequence[ContactTrack], params: SolverParams) -> Solution:
-    """Joint accelerations θ̈ for one tick, and the diagnostics of METHOD.md step 5."""
+    """Joint accelerations θ̈ for one tick, and the diagnostics of METHOD.md step 5.
+
+    The tick is solved, checked (eq. 8) and, when the check fails, corrected (section 3). When
+    the correction is rejected (it would need more than `max_acceleration`) or leaves the motion
+    invalid, that motion is never the answer: the fallback (`_fallback`) tries the tick again
+    with the choreography's tracks giving way, down to every track only braking."""
     q, v, t = state.q, state.v, state.t
     kin = ws.kin.update(q, v)
+    polygon = ws.hull.polygon(kin.data, [c.contact for c in contacts])
+    balancing = ws.free and bool(contacts) and params.consistency
     stack = ws.stack(contacts, tracks)
-    jac, rhs, errors = stack.assemble(kin, t, v)
+    # CoM targets held where the CoM can rest: the ZMP's region (zmp_margin inside the polygon)
+    # less the capture point's margin.
+    jac, rhs, errors = stack.assemble(
+        kin, t, v, support=polygon if balancing and params.com_in_support else None,
+        margin=params.zmp_margin + params.capture_margin)
     lo, hi, scale = joint_box(ws, q, v, params)
-    limits: dict[int, float] = {}  # joint index → the bound its θ̈ is held at
-    sides: dict[int, int] = {}  # joint index → +1 upper, −1 lower
     tilt = None
     if ws.free and params.max_tilt is not None:
         tilt = tilt_row(kin, v, params.max_tilt, params.brake_acceleration,
                         params.max_acceleration, params.dt)
-    bounds: list[tuple[np.ndarray, float]] = []  # the tilt row, once it binds
-
-    def solve_with_limits(extra: tuple[np.ndarray, np.ndarray] | None, offset: np.ndarray,
-                          hinted: set[int] | None = None):
-        """Levels, each in the null space of those before: contacts and user-strict tracks
-        (eqs. 1–2, then the null-space damping of eq. 3), joint ranges/speeds, the correction's
-        base rows when given, tracks (SR-inverse, eqs. 4–7), posture. Strict levels only
-        conflict when the demand is infeasible; then the earlier one wins. Rows for joints that
-        would leave their range are added and the levels below the first solved again.
-        `hinted`: the range rows already in `limits` from the warm start, each dropped (and the
-        levels solved again) when the solve does not need it."""
-        # Null-space damping −K_D N₁ D v (eq. 3) as a shift of the offset: the strict rows take
-        # back its part in their row space, which leaves exactly N₁ of it (see stacked_levels).
-        damp = scale * scale * v
-        start = offset - params.nullspace_damping * damp
-        best = None
-        for _ in range(params.limit_iterations + 1):
-            result = _levels(ws, stack, jac, rhs, limits, bounds, extra, start, scale, params)
-            if (hinted or best is not None) and \
-                    _contact_residual(stack, jac, rhs, result[0]) > 1e-6:
-                if hinted:  # a warm start the contacts cannot hold: start cold
-                    _drop(limits, sides, hinted, set(hinted))
-                    continue
-                if best is not None:
-                    break  # these range rows and the contacts cannot all hold: the contacts win
-            if hinted and _drop(limits, sides, hinted, _unneeded(hinted, limits, sides,
-                                                                 result[4])):
-                continue  # solved again without the warm-start rows it did not need
-            best = result
-            added = _add_limits(ws, result[0], lo, hi, limits, sides)
-            if tilt is not None and not bounds and float(tilt[0] @ result[0]) > tilt[1] + 1e-9:
-                bounds.append(tilt)
-                added = True
-            if not added:
-                break
-        if best is None:  # every pass went to dropping warm-start rows: the last one is cold
-            best = result
-        a, k, w, rank, _ = best
-        # Last resort when the rows could not all be met: no joint is ever asked for more than
-        # max_acceleration. (Range rows that conflict with the contacts give way to them; the
-        # integrator's clamp is then the net.)
-        joints = a[ws.idx_v]
-        clipped = bool(np.abs(joints).max(initial=0.0) > params.max_acceleration)
-        if clipped:
-            a[ws.idx_v] = np.clip(joints, -params.max_acceleration, params.max_acceleration)
-        return a, k, w, rank, clipped
-
-    hinted: set[int] = set()
-    for j, side in state.active:
-        limits[j] = float(hi[j] if side > 0 else lo[j])
-        sides[j] = side
-        hinted.add(j)
-    a, k, w, rank, _ = solve_with_limits(None, ws.zero_v, hinted)
-
-    polygon = ws.hull.polygon(kin.data, [c.contact for c in contacts])
-    corrected = False
-    failed: list[str] = []
+    problem = _Problem(ws, params, stack, jac, q, v, lo, hi, scale, tilt)
+    support = None
     if ws.free and contacts:
         com, vcom = kin.com()[:2]
-        mu = min(c.contact.mu for c in contacts)
-        chk = _check(ws, params, q, v, a, polygon, mu, com, vcom)
-        failed = chk.failed
-        if params.consistency and not chk.valid:
-            fixed = _corrected(ws, params, q, v, chk, polygon, mu, com, vcom, solve_with_limits,
-                               limits, bounds)
-            if fixed is not None:
-                (a, k, w, rank), chk = fixed
-                corrected = True
-    else:
-        chk = Check(np.full(6, np.nan), np.full(2, np.nan), np.nan, np.full(2, np.nan), np.nan,
-                    [])
-    valid = not any(f in _VALIDITY for f in chk.failed)
-    return Solution(a=a, wrench=chk.wrench, zmp=chk.zmp, polygon=polygon, valid=valid,
-                    failed=list(failed), corrected=corrected, zmp_margin=chk.zmp_margin,
-                    capture_point=chk.capture_point, capture_margin=chk.capture_margin,
-                    track_errors=errors, damping=k, manipulability=w, high_rank=rank,
-                    limited=[ws.names[i] for i in sorted(limits)] + ["base_tilt"] * bool(bounds),
-                    active=tuple((j, sides[j]) for j in sorted(limits)))
+        support = _Support(polygon, min(c.contact.mu for c in contacts), com.copy(),
+                           vcom.copy())
+    first = _attempt(problem, rhs, state.active, support)
+    chosen = first
+    if balancing and support is not None and not first.ok:
+        chosen = _fallback(problem, rhs, support, first)
+    gave_way = tuple(dict.fromkeys(stack.held + chosen.gave_way))
+    lv, chk = chosen.levels, chosen.check
+    return Solution(a=lv.a, wrench=chk.wrench, zmp=chk.zmp, polygon=polygon,
+                    valid=chosen.valid, failed=list(first.failed), corrected=chosen.corrected,
+                    zmp_margin=chk.zmp_margin, capture_point=chk.capture_point,
+                    capture_margin=chk.capture_margin, track_errors=errors,
+                    damping=lv.damping, manipulability=lv.manipulability, high_rank=lv.rank,
+                    limited=[ws.names[i] for i in sorted(lv.active.limits)]
+                    + ["base_tilt"] * bool(lv.active.bounds),
+                    active=lv.active.warm_start(), track_scale=chosen.track_scale,
+                    gave_way=gave_way)
+
+
+def _attempt(pb: _Problem, rhs: np.ndarray, warm: tuple[tuple[int, int], ...],
+             support: _Support | None) -> _Try:
+    """One try: the levels from the warm-start range rows `warm`, the check and, when it
+    fails, the correction."""
+    active = _ActiveSet()
+    for j, side in warm:
+        active.limits[j] = float(pb.hi[j] if side > 0 else pb.lo[j])
+        active.sides[j] = side
+    plain = _solve_levels(pb, rhs, active, None, pb.ws.zero_v, set(active.limits))
+    if support is None:
+        return _Try(plain, _NO_CHECK, [], corrected=False, rejected=False)
+    chk = _check(pb.ws, pb.params, pb.q, pb.v, plain.a, support)
+    if not pb.params.consistency or chk.valid:
+        return _Try(plain, chk, list(chk.failed), corrected=False, rejected=False)
+    fixed = _corrected(pb, rhs, chk, support, plain.active)
+    if fixed is None:
+        return _Try(plain, chk, list(chk.failed), corrected=False, rejected=True)
+    levels, after = fixed
+    return _Try(levels, after, list(chk.failed), corrected=True, rejected=False)
+
+
+def _fallback(pb: _Problem, rhs: np.ndarray, support: _Support, first: _Try) -> _Try:
+    """The tick again with tracks giving way, when the first try's correction was rejected or
+    left it invalid. The tracks that give way keep each of `fallback_scales` of their drive
+    (K_p clip(e) + the target's feed-forward, `RowStack.drive`) and all of their damping
+    −K_d J v, so at scale 0 they brake: first the choreography's tracks, then (scale 0) every
+    track, the balance tracks and the posture too. Each try starts cold (its range rows are its
+    own). The first try that is valid and needed no rejected correction is taken; else the
+    first valid one (the motion as asked when it is); else the one whose ZMP is furthest
+    inside, reported invalid."""
+    tries = [first]
+    plan = [(float(s), False, False) for s in pb.params.fallback_scales] + [(0.0, True, False),
+                                                                            (0.0, True, True)]
+    done: set[tuple[float, tuple[str, ...], bool]] = set()
+    for track_scale, everything, coast in plan:
+        mask, names = pb.stack.yielding(everything)
+        if not names or (track_scale, names, coast) in done:
+            continue  # nothing gives way here, or these tracks were tried at this scale
+        done.add((track_scale, names, coast))
+        scaled = rhs - (1.0 - track_scale) * (pb.stack.drive * mask)
+        if coast:
+            scaled += pb.stack.damping * mask
+        attempt = _attempt(pb, scaled, (), support)
+        attempt.track_scale, attempt.gave_way = track_scale, names
+        if attempt.ok:
+            return attempt
+        tries.append(attempt)
+    for attempt in tries:
+        if attempt.valid:
+            return attempt
+    return max(tries, key=lambda attempt: attempt.check.zmp_margin)
+
+
+def _solve_levels(pb: _Problem, rhs: np.ndarray, active: _ActiveSet,
+                  extra: tuple[np.ndarray, np.ndarray] | None, offset: np.ndarray,
+                  hinted: set[int]) -> _Levels:
+    """Levels, each in the null space of those before: contacts and user-strict tracks (eqs.
+    1–2, then the null-space damping of eq. 3), joint ranges/speeds, the correction's base rows
+    when given, tracks (SR-inverse, eqs. 4–7), posture. Strict levels only conflict when the
+    demand is infeasible; then the earlier one wins. Rows for joints that would leave their
+    range are added to `active` and the levels below the first solved again. `hinted`: the
+    range rows already in `active` from the warm start, each dropped (and the levels solved
+    again) when the solve does not need it. The result carries the range rows its θ̈ was solved
+    with (`active` may hold more: rows added after it that could not be kept)."""
+    ws, params, stack, jac = pb.ws, pb.params, pb.stack, pb.jac
+    limits, sides, bounds, tilt = active.limits, active.sides, active.bounds, pb.tilt
+    # Null-space damping −K_D N₁ D v (eq. 3) as a shift of the offset: the strict rows take
+    # back its part in their row space, which leaves exactly N₁ of it (see stacked_levels).
+    damp = pb.scale * pb.scale * pb.v
+    start = offset - params.nullspace_damping * damp
+    best = None
+    for _ in range(params.limit_iterations + 1):
+        used = active.copy()
+        result = _levels(ws, stack, jac, rhs, limits, bounds, extra, start, pb.scale, params)
+        if (hinted or best is not None) and \
+                _contact_residual(stack, jac, rhs, result[0]) > 1e-6:
+            if hinted:  # a warm start the contacts cannot hold: start cold
+                _drop(limits, sides, hinted, set(hinted))
+                continue
+            if best is not None:
+                break  # these range rows and the contacts cannot all hold: the contacts win
+        if hinted and _drop(limits, sides, hinted, _unneeded(hinted, limits, sides, result[4])):
+            continue  # solved again without the warm-start rows it did not need
+        best = (result, used)
+        added = _add_limits(ws, result[0], pb.lo, pb.hi, limits, sides)
+        if tilt is not None and not bounds and float(tilt[0] @ result[0]) > tilt[1] + 1e-9:
+            bounds.append(tilt)
+            added = True
+        if not added:
+            break
+    if best is None:  # every pass went to dropping warm-start rows: the last one is cold
+        best = (result, used)
+    (a, k, w, rank, _), used = best
+    # Last resort when the rows could not all be met: no joint is ever asked for more than
+    # max_acceleration. (Range rows that conflict with the contacts give way to them; the
+    # integrator's clamp is then the net.)
+    joints = a[ws.idx_v]
+    clipped = bool(np.abs(joints).max(initial=0.0) > params.max_acceleration)
+    if clipped:
+        a[ws.idx_v] = np.clip(joints, -params.max_acceleration, params.max_acceleration)
+    return _Levels(a, k, w, rank, clipped, used)
 
 
 def _unneeded(hinted: set[int], limits: dict[int, float], sides: dict[int, int],
@@ -426,36 +574,33 @@ def _add_limits(ws: Workspace, a: np.ndarray, lo: np.ndarray, hi: np.ndarray,
             added += 1
     return added > 0
 
-
-def _check(ws: Workspace, params: SolverParams, q, v, a, polygon, mu, com, vcom) -> Check:
+def _check(ws: Workspace, params: SolverParams, q, v, a, support: _Support) -> Check:
     base = pin.rnea(ws.model, ws.dyn, q, v, a)[:6]
-    return check(_world_wrench(ws, base), polygon, mu, com, vcom, params.capture_margin,
-                 params.ground_z, check_capture=params.capture, zmp_margin=params.zmp_margin)
+    return check(_world_wrench(ws, base), support.polygon, support.mu, support.com,
+                 support.vcom, params.capture_margin, params.ground_z,
+                 check_capture=params.capture, zmp_margin=params.zmp_margin)
 
 
-def _corrected(ws: Workspace, params: SolverParams, q, v, chk: Check, polygon, mu, com, vcom,
-               solve_with_limits, limits: dict, bounds: list):
+def _corrected(pb: _Problem, rhs: np.ndarray, chk: Check, support: _Support,
+               active: _ActiveSet) -> tuple[_Levels, Check] | None:
     """The correction: the rows for every check the motion failed, and if the re-solve then
     fails others, their rows too (once). A correction that needs more than `max_acceleration`
     of any joint (an infeasible demand: the base or a joint would have to accelerate wildly, or
-    a joint at its bound leaves the rest too little) is no correction: then the motion is kept
-    as it was and reported invalid rather than inject that momentum. (Dropping the capture rows
-    then, to keep at least the ZMP inside, was tried: it lets the CoM run outward, as METHOD.md
-    warns, and the next ticks fail worse.) Returns ((θ̈, k, w, rank), its check) or None; both
-    tries start from the joint-range rows of the uncorrected solve."""
+    a joint at its bound leaves the rest too little) is no correction: it is rejected, and the
+    caller falls back (`_fallback`) rather than inject that momentum or keep the motion that
+    failed. (Dropping the capture rows then, to keep at least the ZMP inside, was tried: it
+    lets the CoM run outward, as METHOD.md warns, and the next ticks fail worse.) Returns the
+    last try that was not rejected, with its check, or None; every try starts from a copy of
+    `active`, the range rows of the uncorrected solve, so a rejected try leaves nothing behind."""
+    params = pb.params
     rows_for = set(chk.failed)
-    saved_limits, saved_bounds = dict(limits), list(bounds)
     result = None
     for _ in range(2):
-        limits.clear()
-        limits.update(saved_limits)
-        bounds[:] = saved_bounds
-        *fixed, clipped = _correct(ws, params, q, v, chk, polygon, mu, com, solve_with_limits,
-                                   rows_for)
-        if clipped or np.abs(fixed[0]).max() > params.max_acceleration + 1e-9:
+        levels = _correct(pb, rhs, chk, support, active.copy(), rows_for)
+        if levels.clipped or np.abs(levels.a).max() > params.max_acceleration + 1e-9:
             break
-        after = _check(ws, params, q, v, fixed[0], polygon, mu, com, vcom)
-        result = (tuple(fixed), after)
+        after = _check(pb.ws, params, pb.q, pb.v, levels.a, support)
+        result = (levels, after)
         invalid = {f for f in after.failed if f in _VALIDITY}
         if invalid <= rows_for:
             break
@@ -463,8 +608,8 @@ def _corrected(ws: Workspace, params: SolverParams, q, v, chk: Check, polygon, m
     return result
 
 
-def _correct(ws: Workspace, params: SolverParams, q, v, chk: Check, polygon, mu, com,
-             solve_with_limits, rows_for: set[str]):
+def _correct(pb: _Problem, rhs: np.ndarray, chk: Check, support: _Support,
+             active: _ActiveSet, rows_for: set[str]) -> _Levels:
     """Section 3: an admissible wrench w* for the figure as one rigid body (`admissible_wrench`)
     and the rigid-body motion θ̈_rb that realises it (base acceleration from the locked-joint
     inertia, joints at rest); then the solve again from θ̈_rb with strict rows on the contact
@@ -475,13 +620,18 @@ def _correct(ws: Workspace, params: SolverParams, q, v, chk: Check, polygon, mu,
       capture point back, and the ground pushes at least 0.2 m g;
     - its yaw moment about p* limited as in w* when "yaw" failed.
     Only these rows, not all six base rows of the paper: the moment about the CoM (the rate of
-    the centroidal angular momentum) stays free for the tracks below. Fixed to the uncorrected
-    motion's, it had to be made by spinning the trunk while the CoM decelerated (a fast sway
-    rolled the OP3's trunk to 15°), and fixed to zero it was over-constrained. The rows join the
+    the centroidal angular momentum) stays free for the tracks below when only the ZMP failed
+    (a punch's reaction is taken up by the body turning a little; with the force rows always
+    there, a fast punch on human34 over-constrained the correction until none fitted), while
+    θ̈_rb, the least-norm solve's starting point, is the motion of w*, whose force is the one
+    consistent with p* (f_xy = m ω² (c − p*)): the body stays near moving as one piece instead
+    of spinning to give a track the CoM acceleration the ZMP does not allow. The rows join the
     strict levels just below contacts and joint ranges: when they conflict (a joint at its
     bound), the ranges and contacts win and the wrench is met as closely as the remaining
     freedom allows."""
-    target, p = admissible_wrench(chk, polygon, mu, ws.mass, com, zmp_margin=params.zmp_margin,
+    ws, params, q, v, com = pb.ws, pb.params, pb.q, pb.v, support.com
+    target, p = admissible_wrench(chk, support.polygon, support.mu, ws.mass, com,
+                                  zmp_margin=params.zmp_margin,
                                   capture_target=params.capture_target,
                                   capture_gain=params.capture_gain, z0=params.ground_z)
     mass_rows = pin.crba(ws.model, ws.dyn, q)[:6]
@@ -509,5 +659,5 @@ def _correct(ws: Workspace, params: SolverParams, q, v, chk: Check, polygon, mu,
     sel_m = np.array(sel) @ xf
     sc = np.array(scales)
     rows = sc[:, None] * (sel_m @ mass_rows)
-    rhs = sc * (np.array(goal) - sel_m @ bias)
-    return solve_with_limits((rows, rhs), a_rb)
+    goal_rhs = sc * (np.array(goal) - sel_m @ bias)
+    return _solve_levels(pb, rhs, active, (rows, goal_rhs), a_rb, set())

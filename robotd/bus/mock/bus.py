@@ -31,10 +31,17 @@ NAMES = {0x01: "ping", 0x02: "read", 0x03: "write", 0x04: "reg_write", 0x05: "ac
 
 @dataclass
 class Window:
-    start: float  # s since the bus started
+    start: float  # s since the bus started, or since the first torque-on (`after_torque`)
     duration: float = float("inf")
+    after_torque: bool = False
 
-    def covers(self, t: float) -> bool:
+    def covers(self, t: float, torque_at: float | None = None) -> bool:
+        """`t`, `torque_at`: s since the bus started; `torque_at` when a servo's torque first
+        came on (None: not yet, and a window counted from it has not begun)."""
+        if self.after_torque:
+            if torque_at is None:
+                return False
+            t -= torque_at
         return self.start <= t < self.start + self.duration
 
 
@@ -46,19 +53,40 @@ class Faults:
     corrupt_fraction: float = 0.0  # share of reply bytes flipped
     delay: float = 0.0  # s added before every reply
     overload: dict[int, float] = field(default_factory=dict)  # id → time of an overload shutdown
+    overload_after_torque: set[int] = field(default_factory=set)  # … counted from torque-on
     vanish: list[Window] = field(default_factory=list)  # the whole bus gone (pty closed)
 
-    def is_silent(self, dxl_id: int, t: float) -> bool:
-        return any(w.covers(t) for w in self.silent.get(dxl_id, []))
+    def is_silent(self, dxl_id: int, t: float, torque_at: float | None = None) -> bool:
+        return any(w.covers(t, torque_at) for w in self.silent.get(dxl_id, []))
 
-    def vanished(self, t: float) -> bool:
-        return any(w.covers(t) for w in self.vanish)
+    def vanished(self, t: float, torque_at: float | None = None) -> bool:
+        return any(w.covers(t, torque_at) for w in self.vanish)
+
+    def overload_due(self, dxl_id: int, t: float, torque_at: float | None = None) -> bool:
+        at = self.overload[dxl_id]
+        if dxl_id in self.overload_after_torque:
+            return torque_at is not None and t - torque_at >= at
+        return t >= at
 
 
 @dataclass
 class Reply:
     data: bytes
     delay: float  # s after the instruction (or the previous reply) ends before this one starts
+
+
+def wire_schedule(start: float, wire_free: float, sent: int, replies: list[Reply],
+                  byte_time: float) -> tuple[list[float], float]:
+    """The half-duplex line's timing model, shared by both attachments: `sent` bytes written at
+    `start` go on the line once it is free (`wire_free`), 10 bits each (`byte_time`); each reply
+    starts its Return Delay Time after the previous bytes end. Returns the time each reply's last
+    byte arrives, and the time the line is free again."""
+    done = max(start, wire_free) + sent * byte_time
+    times = []
+    for reply in replies:
+        done += reply.delay + len(reply.data) * byte_time
+        times.append(done)
+    return times, done
 
 
 class MockBus:
@@ -80,6 +108,7 @@ class MockBus:
         self.instructions = 0  # count of instructions received
         self.bytes_in = 0
         self.bytes_out = 0
+        self.torque_at: float | None = None  # s since the start when a torque first came on
 
     @classmethod
     def from_table(cls, servos: dict[int, ServoModel], baudrate: int = 1_000_000, **kw) -> MockBus:
@@ -97,6 +126,9 @@ class MockBus:
 
     def now(self) -> float:
         return self.clock() - self.t0
+
+    def vanished(self) -> bool:
+        return self.faults.vanished(self.now(), self.torque_at)
 
     # --- the wire -------------------------------------------------------------------------
     def feed(self, data: bytes) -> list[Reply]:
@@ -128,15 +160,15 @@ class MockBus:
             self.trace.write(json.dumps(event) + "\n")
 
     def _events(self, t: float) -> None:
-        for dxl_id, at in list(self.faults.overload.items()):
-            if t >= at and dxl_id in self.servos:
+        for dxl_id in list(self.faults.overload):
+            if self.faults.overload_due(dxl_id, t, self.torque_at) and dxl_id in self.servos:
                 self.servos[dxl_id].overload()
                 del self.faults.overload[dxl_id]
                 self._log(event="fault", kind="overload", id=dxl_id)
 
     def _live(self, dxl_id: int, t: float) -> VirtualServo | None:
         servo = self.servos.get(dxl_id)
-        if servo is None or self.faults.is_silent(dxl_id, t):
+        if servo is None or self.faults.is_silent(dxl_id, t, self.torque_at):
             return None
         servo.update(self.clock())
         return servo
@@ -219,6 +251,8 @@ class MockBus:
         err, changes = servo.write(addr, data, self.clock())
         for item, value in changes:
             self._log(event="reg", id=servo.id, item=item, value=value)
+            if item == "torque_enable" and value and self.torque_at is None:
+                self.torque_at = self.now()
         return err
 
     def _action(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:

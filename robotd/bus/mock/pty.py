@@ -20,7 +20,7 @@ import time
 import tty
 from pathlib import Path
 
-from robotd.bus.mock.bus import MockBus
+from robotd.bus.mock.bus import MockBus, wire_schedule
 
 _SPEEDS = {getattr(termios, f"B{b}"): b for b in (
     9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000,
@@ -85,7 +85,7 @@ class PtyServer:
         bus = self.bus
         wire_free = 0.0  # monotonic time the line is next idle
         while not self._stop.is_set():
-            if bus.faults.vanished(bus.now()):
+            if bus.vanished():
                 if not self.gone:
                     self._close()
                     self.gone = True
@@ -106,12 +106,12 @@ class PtyServer:
             baud = self._client_baud()
             if baud is not None and baud != bus.baudrate:
                 continue  # wrong baud rate: the servos see noise
-            byte_time = 10.0 / bus.baudrate
-            # The instruction's last byte is on the line this long after it was written.
-            wire_free = max(received, wire_free) + len(data) * byte_time
-            for reply in bus.feed(data):
-                wire_free += reply.delay + len(reply.data) * byte_time
-                wait = wire_free - time.monotonic()
+            # The model of the line (`wire_schedule`) says when each reply's last byte arrives.
+            replies = bus.feed(data)
+            times, wire_free = wire_schedule(received, wire_free, len(data), replies,
+                                             10.0 / bus.baudrate)
+            for reply, at in zip(replies, times, strict=True):
+                wait = at - time.monotonic()
                 if wait > 2e-4:  # shorter waits are not slept: a loaded machine oversleeps
                     time.sleep(wait)  # them by milliseconds, past the SDK's packet timeout
                 try:

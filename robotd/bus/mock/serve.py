@@ -1,4 +1,7 @@
-"""`robotd mockbus`: the mock bus of a robot config served on a pseudo-terminal."""
+"""`robotd mockbus`: the mock bus of a robot config served on a pseudo-terminal.
+
+Fault times (--silent ID:START[:DUR], --overload ID:T, --vanish START:DUR) count from the bus's
+start, or, written '+S', from the first torque-on any servo receives."""
 
 from __future__ import annotations
 
@@ -18,7 +21,15 @@ def parse_window(text: str, flag: str) -> list[float]:
     try:
         return [float(x) for x in text.split(":")]
     except ValueError:
-        raise UserError(f"{flag}: not numbers (got {text!r}, expected e.g. 7:2.0:1.5)") from None
+        raise UserError(f"{flag}: not numbers (got {text!r}, expected e.g. 7:2.0:1.5, or "
+                        f"7:+2.0:1.5 for 2 s after the first torque-on)") from None
+
+
+def _after_torque(text: str, index: int) -> bool:
+    """A START written '+S' counts from the first torque-on any servo receives, not from the
+    bus's start (so a fault hits a running robot however long the client took to start)."""
+    parts = text.split(":")
+    return index < len(parts) and parts[index].strip().startswith("+")
 
 
 def faults_from_args(args, robot: Robot) -> Faults:
@@ -30,17 +41,20 @@ def faults_from_args(args, robot: Robot) -> Faults:
             raise UserError(f"--silent: expected ID:START[:DURATION] with a configured id "
                             f"(got {text!r})")
         faults.silent.setdefault(int(parts[0]), []).append(
-            Window(parts[1], parts[2] if len(parts) == 3 else float("inf")))
+            Window(parts[1], parts[2] if len(parts) == 3 else float("inf"),
+                   _after_torque(text, 1)))
     for text in args.overload:
         parts = parse_window(text, "--overload")
         if len(parts) != 2 or int(parts[0]) not in ids:
             raise UserError(f"--overload: expected ID:TIME with a configured id (got {text!r})")
         faults.overload[int(parts[0])] = parts[1]
+        if _after_torque(text, 1):
+            faults.overload_after_torque.add(int(parts[0]))
     for text in args.vanish:
         parts = parse_window(text, "--vanish")
         if len(parts) != 2:
             raise UserError(f"--vanish: expected START:DURATION (got {text!r})")
-        faults.vanish.append(Window(parts[0], parts[1]))
+        faults.vanish.append(Window(parts[0], parts[1], _after_torque(text, 0)))
     if not 0 <= args.corrupt < 1:
         raise UserError(f"--corrupt: out of range (got {args.corrupt}, expected 0 ≤ f < 1)")
     return faults

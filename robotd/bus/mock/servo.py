@@ -29,16 +29,17 @@ class VirtualServo:
     time_constant: float = 0.02  # s, first-order lag of the position loop
     table: bytearray = field(init=False)
     defaults: bytes = field(init=False)
-    last_update: float = 0.0
+    last_update: float | None = None  # time of the last update (None: never)
     velocity: float = 0.0  # ticks/s
     pending: tuple[int, bytes] | None = None  # reg write waiting for action
     watchdog_deadline: float | None = None
     p1_error: int = 0  # Protocol 1.0 has no error register: the status error bits
+    move_from: float = 0.0  # ticks: where the shaft was when the goal last changed
 
     def __post_init__(self) -> None:
         m = self.model
         self._vmax = m.max_speed * m.ticks_per_rad  # ticks/s
-        self._has_profile = m.has("profile_velocity")
+        self._has_speed = m.has(m.speed_item)
         self._vel_scale = 60 / (m.ticks_per_rad * 2 * math.pi) / m.velocity_unit_rpm
         self._items = dict(m.items)
         size = max(i.address + i.size for i in m.items.values()) + 1
@@ -101,7 +102,7 @@ class VirtualServo:
     def update(self, now: float) -> None:
         """Advance the shaft to `now`: toward the goal at the servo's speed with a first-order lag
         while torque is on; stays put when off."""
-        dt = now - self.last_update if self.last_update else 0.0
+        dt = now - self.last_update if self.last_update is not None else 0.0
         self.last_update = now
         if self.watchdog_deadline is not None and now > self.watchdog_deadline:
             self.set("bus_watchdog", 0xFF)  # expired: stop, goals become read-only
@@ -116,17 +117,26 @@ class VirtualServo:
             return
         else:
             goal = self.get("goal_position")
-            vmax = self._vmax
-            profile = self.get("profile_velocity") if self._has_profile else 0
-            if profile:
-                vmax = min(vmax, profile * self.model.velocity_unit_rpm * 2 * math.pi / 60
-                           * self.model.ticks_per_rad)
+            vmax = min(self._vmax, self.speed_limit(goal))
             err = goal - self.position
             step = err * (1.0 - math.exp(-dt / self.time_constant))
             step = max(-vmax * dt, min(vmax * dt, step))
             self.position += step
             self.velocity = step / dt
         self.sync_present()
+
+    def speed_limit(self, goal: float) -> float:
+        """The servo's own speed limit toward `goal` [ticks/s]: Profile Velocity (Protocol 2.0)
+        or Moving Speed (1.0), 0 = none. With a time-based profile (Drive Mode bit 2 on X
+        series) the register is the duration of the move [ms] from where it began."""
+        m = self.model
+        units = self.get(m.speed_item) if self._has_speed else 0
+        if not units:
+            return math.inf
+        bit = m.time_based_profile_bit
+        if bit is not None and self.has("drive_mode") and self.get("drive_mode") >> bit & 1:
+            return max(abs(goal - self.move_from), 1.0) / (units / 1000)
+        return units * m.speed_unit * m.ticks_per_rad
 
     def sync_present(self) -> None:
         ticks = int(round(self.position))
@@ -174,6 +184,8 @@ class VirtualServo:
             changes.append((name, value))
             if name == "torque_enable" and value:
                 self.last_update = now
+            if name == "goal_position":
+                self.move_from = self.position
             if name == "bus_watchdog":
                 self.watchdog_deadline = now + value * 0.02 if 0 < value < 0xFF else None
             if name.startswith("goal_") and self.watchdog_deadline is not None:

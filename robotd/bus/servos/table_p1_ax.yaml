@@ -46,3 +46,8 @@ hardware_error_bits:
 # Baud Rate register: bps = 2000000 / (code + 1).
 baud_codes: {1: 1000000, 3: 500000, 4: 400000, 7: 250000, 9: 200000, 16: 115200, 34: 57600, 103: 19200, 207: 9600}
 position_mode: null
+# The servo's own speed limit toward its goal in joint mode: Moving Speed (unit
+# velocity_unit_rpm, 0 = the motor's maximum without speed control, 1–1023).
+speed_item: moving_speed
+speed_max_units: 1023
+time_based_profile_bit: null

@@ -2,7 +2,9 @@
 
 Servos behave like Dynamixels in position mode: goals and present positions pass through the
 servo's own tick resolution (the same conversion as the real bus), goals outside the configured
-ranges or non-finite are refused, torque off leaves a joint limp. Time comes from the loop's
+ranges or non-finite are refused, torque off leaves a joint limp, and a speed limit (the servos'
+Profile Velocity) moves the goal handed to the physics toward the written one no faster than
+that, from where the joint was, as a servo's own profile does. Time comes from the loop's
 clock: the physics is advanced to `clock.now()` at every read and write, in real time under
 `robotd run --sim`, as fast as it computes under `robotd simulate` (a virtual clock).
 """
@@ -31,12 +33,29 @@ class SimBus(Bus):
         self._pending = False
         self._extended = False
         self._conv = JointTicks(self.joints)
+        self._speed: float | None = None  # rad/s, the servos' own speed limit (None: none)
+        self._goal: np.ndarray | None = None  # written goals [rad]
+        self._profiled: np.ndarray | None = None  # the goals the physics follows [rad]
+        self._t_profile = 0.0
 
     def _now(self) -> float:
         self._require_open()
         t = self.clock.now() - self._t0
         self.world.advance(t)
+        self._profile(t)
         return t
+
+    def _profile(self, t: float) -> None:
+        """Advance the goals the physics follows toward the written ones (the servo profile)."""
+        dt, self._t_profile = t - self._t_profile, t
+        if self._goal is None:
+            return
+        if self._speed is None or self._profiled is None:
+            self._profiled = self._goal.copy()
+        else:
+            step = self._speed * max(dt, 0.0)
+            self._profiled = self._profiled + np.clip(self._goal - self._profiled, -step, step)
+        self.world.set_goals(self._conv.quantise(self._profiled))
 
     def _require_open(self) -> None:
         if not self._open:
@@ -55,8 +74,14 @@ class SimBus(Bus):
         self._require_open()
         return {j.id: j.servo.model_number for j in self.joints}
 
-    def configure(self, watchdog: float | None = None) -> None:
+    def configure(self, watchdog: float | None = None,
+                  profile_velocity: float | None = None) -> None:
         self._require_open()
+        self.set_profile_velocity(profile_velocity)
+
+    def set_profile_velocity(self, rad_s: float | None) -> None:
+        self._require_open()
+        self._speed = rad_s if rad_s is not None and rad_s > 0 else None
 
     def request_present(self, extended: bool = False) -> None:
         self._require_open()
@@ -80,8 +105,11 @@ class SimBus(Bus):
 
     def write_goals(self, angles: np.ndarray) -> None:
         angles = self._conv.checked(angles)
-        self._now()
-        self.world.set_goals(self._conv.quantise(angles))
+        t = self._now()
+        if self._profiled is None or self._goal is None:  # a profile starts where the joint is
+            self._profiled = self.world.positions().copy()
+        self._goal = angles.copy()
+        self._profile(t)
 
     def torque(self, on: bool, ids: list[int] | None = None) -> None:
         self._now()
@@ -89,6 +117,8 @@ class SimBus(Bus):
         for dxl_id in ids or self.ids:
             mask[self.index[dxl_id]] = True
         self.world.set_torque(on, mask)
+        if not on:
+            self._goal = self._profiled = None  # the next profile starts where the joints are
 
     def reboot(self, dxl_id: int) -> None:
         self._require_open()

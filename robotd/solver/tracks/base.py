@@ -30,6 +30,10 @@ class Track(ABC):
 
     dim: int
     max_error: float = 0.05  # m (rad for orientations, per joint for postures); see clip_error
+    # A balance track robotd adds (CoM held, base level, posture): in a fallback of the solver
+    # the choreography's tracks give way first and these only last (`RowStack.yielding`).
+    balance: bool = False
+    in_support = False  # True: the solver holds its horizontal target inside the support (CoM)
 
     def __init__(self, name: str, trajectory: Trajectory | None = None, *,
                  priority: Priority = "low", weight: float = 1.0,
@@ -96,6 +100,16 @@ class Track(ABC):
         self._held = {}
         if relative is not None:
             self.relative = relative
+
+    def value_now(self, kin: Kinematics) -> np.ndarray:
+        """Where the track is now, in its trajectory's coordinates (an offset from `origin` when
+        `relative`): the target that holds it where it is."""
+        value = np.array(self.compute_value(kin), dtype=float).reshape(-1)[: self.dim]
+        if self.relative:
+            if self.origin is None:
+                raise RuntimeError(f"track {self.name!r} has relative targets but was never bound")
+            return value - self.origin[: self.dim]
+        return value
 
     # --- the row ------------------------------------------------------------------------------
     constant_jacobian = False  # True: J never changes (written into the stack once)

@@ -10,6 +10,8 @@ from robotd.solver.trajectory import Sample, Trajectory
 
 
 class ComTrack(Track):
+    in_support = True  # a CoM can only rest where the ZMP can be (`RowStack.assemble`)
+
     def __init__(self, name: str, trajectory: Trajectory | None = None, *,
                  horizontal: bool = False, **kw):
         self.dim = 2 if horizontal else 3

@@ -60,6 +60,15 @@ class FrameOrientationTrack(FrameTrack):
         w_fwd = pin.log3(r2 @ r1.T) / _H
         return Sample(r1, 0.5 * (w_back + w_fwd), (w_fwd - w_back) / _H)
 
+    def value_now(self, kin: Kinematics) -> np.ndarray:
+        """The rotation vector φ that holds the frame as it is: exp(φ) R₀ = R (relative)."""
+        rot = self.compute_value(kin)
+        if self.relative:
+            if self.origin is None:
+                raise RuntimeError(f"track {self.name!r} has relative targets but was never bound")
+            rot = rot @ self.origin.T
+        return np.array(pin.log3(rot))
+
     def compute_error(self, kin: Kinematics, target: Sample) -> np.ndarray:
         error = pin.log3(target.value @ self.compute_value(kin).T)
         return error if self.full else error[self.axes]

@@ -37,6 +37,9 @@ class FramePoseTrack(FrameTrack):
         self.position.bind(kin)
         self.orientation.bind(kin)
 
+    def value_now(self, kin: Kinematics) -> np.ndarray:
+        return np.concatenate([self.position.value_now(kin), self.orientation.value_now(kin)])
+
     def clip_groups(self) -> list[tuple[int, int, float]]:
         return [(0, 3, self.position.max_error), (3, 6, self.orientation.max_error)]
 
