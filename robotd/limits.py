@@ -48,8 +48,8 @@ class Limits:
     commands_per_tick: int = 8  # commands the loop applies in one tick
     # --- targets (the socket's `target`, `Motion.set_target`) ----------------------------------
     target_seconds: float = 600.0  # a live target's duration, in (0, this]
-    target_robot_sizes: float = 5.0  # a position target within this many robot sizes (the
-    # larger of the CoM height and the frames' extent at the start pose) of where its track is
+    # robot size: the larger of the CoM height and the frames' extent at the start pose
+    target_robot_sizes: float = 5.0  # a position target within this many robot sizes of now
     target_angle: float = 3.141592653589793  # rad: each orientation component within ±this
     # --- recordings ----------------------------------------------------------------------------
     recording_seconds: float = 3_600.0  # one recording; longer ones stop by themselves

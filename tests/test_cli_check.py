@@ -115,3 +115,15 @@ def test_limits_table_lists_every_limit_with_what_it_bounds():
     for name in ("yaml_nodes", "urdf_links", "choreography_seconds", "keyframes_total"):
         value, meaning = rows[name]
         assert float(value.replace("_", "")) == getattr(LIMITS, name) and meaning.strip(), name
+
+
+def test_readme_limits_and_socket_tables_are_current():
+    """The README's "Limits" table is `robotd limits`, and its control-socket command table is
+    the registry's (regenerate with `robotd limits` and
+    `robotd.daemon.commands.reference_table()`)."""
+    from robotd.daemon.commands import reference_table
+    from tests.conftest import ROOT
+
+    readme = (ROOT / "README.md").read_text()
+    assert run_robotd("limits").stdout.strip() in readme
+    assert reference_table().strip() in readme

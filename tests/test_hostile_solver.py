@@ -236,3 +236,26 @@ def test_random_accepted_targets_keep_the_zmp_inside(robots, kind, offset, durat
         sol = tick.solution
         assert np.isfinite(sol.a).all() and np.isfinite(tick.goal).all()
         assert sol.zmp_margin >= 0 and sol.valid
+
+
+def test_a_correction_that_breaks_a_valid_motion_is_not_taken(robots):
+    """The OP3's sway target moved 1.375 m forward, 0.125 m sideways in 2 s (found by the test
+    above): at ticks 79–80 the motion as asked is valid, only nearer the edge than its margin
+    with the capture point out. The correction's base rows leave the yaw moment free and, with
+    the trunk braking at its tilt limit and the arms at max_acceleration, met the ZMP and force
+    rows by spinning the base in yaw: 1.05 N·m about the ZMP against 0.83 N·m of friction; its
+    re-solve with the yaw row then needed more than max_acceleration and was rejected. Before,
+    that invalid correction was kept (in every fallback try alike) and the tick reported
+    invalid with the ZMP 3 cm inside; now a correction that leaves a valid motion invalid is
+    rejected, and the tick is the valid motion as asked."""
+    m = _motion(robots, "op3", "op3_sway", warmup=5)
+    now = m.track("sway").trajectory.sample(m.t).value
+    m.set_target("sway", (now + np.array([1.375, 0.125])).tolist(), 2.0)
+    margin_only = 0
+    for i in range(100):
+        sol = m.step().solution
+        assert np.isfinite(sol.a).all()
+        assert sol.zmp_margin >= 0 and sol.valid, f"tick {i}: {sol.failed}, corrected " \
+            f"{sol.corrected}, track scale {sol.track_scale}"
+        margin_only += bool(sol.failed) and set(sol.failed) <= {"margin", "capture"}
+    assert margin_only > 0  # the ticks where only a margin failed are in the run

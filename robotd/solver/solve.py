@@ -589,8 +589,11 @@ def _corrected(pb: _Problem, rhs: np.ndarray, chk: Check, support: _Support,
     a joint at its bound leaves the rest too little) is no correction: it is rejected, and the
     caller falls back (`_fallback`) rather than inject that momentum or keep the motion that
     failed. (Dropping the capture rows then, to keep at least the ZMP inside, was tried: it
-    lets the CoM run outward, as METHOD.md warns, and the next ticks fail worse.) Returns the
-    last try that was not rejected, with its check, or None; every try starts from a copy of
+    lets the CoM run outward, as METHOD.md warns, and the next ticks fail worse.) Nor is a
+    correction that leaves invalid a motion that failed only a margin: a margin is never worth
+    a validity test (the base rows leave the yaw moment free; when the yaw row its re-solve
+    adds is rejected, the try without it can be twisting the soles loose). Returns the last
+    try that was not rejected, with its check, or None; every try starts from a copy of
     `active`, the range rows of the uncorrected solve, so a rejected try leaves nothing behind."""
     params = pb.params
     rows_for = set(chk.failed)
@@ -601,11 +604,18 @@ def _corrected(pb: _Problem, rhs: np.ndarray, chk: Check, support: _Support,
             break
         after = _check(pb.ws, params, pb.q, pb.v, levels.a, support)
         result = (levels, after)
-        invalid = {f for f in after.failed if f in _VALIDITY}
+        invalid = _invalid(after)
         if invalid <= rows_for:
             break
         rows_for |= invalid
+    if result is not None and _invalid(result[1]) and not _invalid(chk):
+        return None
     return result
+
+
+def _invalid(chk: Check) -> set[str]:
+    """The validity tests a check failed (not the margins)."""
+    return {f for f in chk.failed if f in _VALIDITY}
 
 
 def _correct(pb: _Problem, rhs: np.ndarray, chk: Check, support: _Support,
