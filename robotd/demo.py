@@ -48,13 +48,17 @@ def main(out: str = "out/demo") -> int:
     print(f"mock bus for human34 (28 virtual XM430-W350) on {pty}")
     log = open(out_dir / "robotd.log", "w")  # noqa: SIM115
     daemon = subprocess.Popen([py, "-m", "robotd", "run", "--config", str(config), "--port", pty,
-                               "--socket", str(sock), "--choreography", str(choreo)],
+                               "--socket", str(sock), "--choreography", str(choreo),
+                               "--recording-dir", str(out_dir), "--choreography-dir",
+                               str(ROOT / "configs" / "choreography")],
                               stdout=log, stderr=subprocess.STDOUT)
     try:
         print("robotd: start-up (ping, configure, goal = present, torque on, ramp) …")
         _wait(sock, "running", daemon)
         rec = out_dir / "recording.npz"
-        request(str(sock), {"cmd": "record", "action": "start", "file": str(rec)})
+        started = request(str(sock), {"cmd": "record", "action": "start", "file": rec.name})
+        if not started.get("ok"):
+            raise SystemExit(f"record start: {started.get('error')}")
         print("running the paper's reach (right hand forward and slightly down)")
         time.sleep(3.0)
         reply = request(str(sock), {"cmd": "target", "track": "right_hand",
