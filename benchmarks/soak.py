@@ -497,16 +497,23 @@ def short_clients(rig: Rig) -> None:
             rig.tally.count("short", exchange(rig.sock, b'{"cmd": "status"}\n', rig.tally))
 
 
+def connect_counted(rig: Rig) -> socket.socket | None:
+    """A connection to the daemon, or None (counted as refused)."""
+    try:
+        return connect(rig.sock)
+    except OSError:
+        with rig.tally.lock:
+            rig.tally.refused += 1
+        return None
+
+
 def pipeline_client(rig: Rig) -> None:
     """One connection, 40 requests in one write (status and bad lines), all replies read."""
     lines = [b'{"cmd": "status"}\n'] * 30 + [b"nonsense\n"] * 5 + [b'{"cmd": "fly"}\n'] * 5
     data = b"".join(lines)
     while every(rig, 2.0):
-        try:
-            s = connect(rig.sock)
-        except OSError:
-            with rig.tally.lock:
-                rig.tally.refused += 1
+        s = connect_counted(rig)
+        if s is None:
             continue
         try:
             s.sendall(data)
@@ -540,11 +547,8 @@ def slow_client(rig: Rig) -> None:
     """A request a byte at a time (8 s for a status), and a partial line never finished."""
     rng = random.Random(rig.args.seed + 3 + threading.get_ident() % 1000)
     while every(rig, 3.0):
-        try:
-            s = connect(rig.sock)
-        except OSError:
-            with rig.tally.lock:
-                rig.tally.refused += 1
+        s = connect_counted(rig)
+        if s is None:
             continue
         try:
             if rng.random() < 0.5:

@@ -873,9 +873,11 @@ class Daemon:
     def _record_error(self, rec: _Recording, exc: BaseException) -> str:
         """One line for a recording that cannot be written; logged (with the traceback when it
         is not an OSError or a user error)."""
-        if isinstance(exc, UserError):
-            error = " ".join(exc.lines)
-        elif isinstance(exc, OSError):
+        if isinstance(exc, UserError):  # the client's mistake: it has the reply, the journal
+            error = " ".join(exc.lines)   # does not need a line per bad request
+            log.debug("%s", error)
+            return error
+        if isinstance(exc, OSError):
             error = f"recording {rec.name} not saved: {exc.strerror or exc}"
         else:
             log.error("recording %s failed", rec.name, exc_info=exc)
@@ -925,17 +927,18 @@ class Daemon:
         writer, meta = rec.writer, rec.recorder.meta
 
         def finish() -> int:
-            if rec.failed:
-                raise OSError("an earlier write failed")
-            if writer.parts is None:
-                raise OSError("its file could not be created")
-            if tail is not None:
-                writer.append(tail)
-            if not writer.rows:
+            try:
+                if rec.failed:
+                    raise OSError("an earlier write failed")
+                if writer.parts is None:
+                    raise OSError("its file could not be created")
+                if tail is not None:
+                    writer.append(tail)
+                if writer.rows:
+                    writer.finish(meta)
+                return writer.rows
+            finally:  # on the writer thread, before the outcome: nothing is left behind
                 writer.discard()
-                return 0
-            writer.finish(meta)
-            return writer.rows
 
         def then(outcome: Outcome) -> None:
             if outcome.error is None:
@@ -955,7 +958,6 @@ class Daemon:
                 cmd.finish({"ok": False, "error": error})
             elif not already:
                 self._lost_recordings.append(rec.name)
-            self.io.submit(writer.discard, lambda _: None)
 
         if not self.io.submit(finish, then):
             then(Outcome(error=OSError("the writer is busy (LIMITS.recording_chunks_waiting)")))

@@ -14,7 +14,6 @@ tracks' origins, the contacts' anchors), so the swap is seamless.
 from __future__ import annotations
 
 import contextlib
-import inspect
 import logging
 import math
 import multiprocessing
@@ -110,10 +109,6 @@ class _Result:
     internal: str | None = None  # an unexpected exception's traceback
 
 
-def _echo_keyword() -> bool:
-    return "echo" in inspect.signature(load_choreography).parameters
-
-
 def _child(conn: Any, path: str, name: str, robot_blob: bytes, memory: int,
            seconds: float) -> None:
     """The child: limits on itself, parse and validate, send the result, exit."""
@@ -134,10 +129,7 @@ def _child(conn: Any, path: str, name: str, robot_blob: bytes, memory: int,
         pass  # the parent's wall-clock limit still holds
     try:
         robot = pickle.loads(robot_blob)
-        if _echo_keyword():
-            choreo = load_choreography(path, robot, echo=False)
-        else:  # TODO(loader): drop once load_choreography(echo=) is in
-            choreo = load_choreography(path, robot)
+        choreo = load_choreography(path, robot, echo=False)  # errors show none of the file
         result = _Result(choreography=choreo)
     except UserError as exc:
         result = _Result(lines=exc.lines)
