@@ -100,9 +100,6 @@ class Command:
         """The Daemon method that runs the command in the loop (None: answered by the server)."""
         return None if self.handler is None else f"_cmd_{self.name}"
 
-    def arg(self, name: str) -> Arg:
-        return next(a for a in self.args if a.name == name)
-
 
 @dataclass(frozen=True)
 class Request:
