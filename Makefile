@@ -10,12 +10,14 @@ $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 
-# Re-install only when pyproject.toml changed since the last install with these extras.
-$(VENV)/.installed-%: pyproject.toml | $(BIN)/python
+# Re-install only when pyproject.toml or the compiled solver core (CMakeLists.txt,
+# robotd/solver/native) changed since the last install with these extras.
+NATIVE  := CMakeLists.txt $(wildcard robotd/solver/native/*.?pp robotd/solver/native/tracks/*.?pp)
+$(VENV)/.installed-%: pyproject.toml $(NATIVE) | $(BIN)/python
 	$(BIN)/python -m pip install -q -e ".[$*]"
 	touch $@
 
-demo: $(VENV)/.installed-plot
+demo: $(VENV)/.installed-plot,studio
 	$(BIN)/robotd check configs/human34.yaml
 	$(BIN)/python -m robotd.demo
 

@@ -5,16 +5,22 @@ with `bus.baudrate: 4000000`; the XM430 goes up to 4.5), 60 s each by default: a
 tick jitter p50/p99/max, overruns, solver time, the bus's share, CPU % of the daemon. Target:
 500 Hz with p99 jitter ≤ 0.3 ms and no overruns on the 2-core machine.
 
-Prints one JSON line: {"200": {...}, "500": {...}, "500_read_every_2": {...},
+The solver is the native core (`control.solver: native`) when `robotd.solver._native` is built
+in this Python, else the Python reference; `--solver` chooses. Each case says which solver
+ran; the 500 Hz cases also say whether their tick work p99 met issue 15's target (≤ 0.3 ms).
+
+Prints one JSON line: {"solver": ..., "200": {...}, "500": {...}, "500_read_every_2": {...},
 "500_4mbit": {...}}.
-Usage: loop.py [SECONDS]
+Usage: loop.py [SECONDS] [--solver native|python]
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -27,6 +33,13 @@ from robotd.robotctl import request
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "op3.yaml"
 CHOREO = ROOT / "configs" / "choreography" / "op3_sway.yaml"
+TICK_WORK_TARGET_MS = 0.3  # issue 15: tick work p99 at 500 Hz
+STARTUP_SECONDS = 120.0  # the daemon's start-up (load, ramp) before a case gives up
+START_TRIES = 3  # a case whose daemon did not start (the mock on a loaded machine) is retried
+
+
+class StartupError(RuntimeError):
+    """The daemon of a case did not get to running: nothing was measured."""
 
 
 def cpu_seconds(pid: int) -> float:
@@ -34,34 +47,61 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def run(rate: float, seconds: float, read_every: int = 1, baudrate: int | None = None) -> dict:
+def native_available() -> bool:
+    """Whether the compiled core (`robotd.solver._native`) loads in this Python (and so in the
+    daemon this benchmark starts with it)."""
+    try:
+        from robotd.solver import compiled
+    except ImportError:  # a robotd without the native solver
+        return False
+    return compiled.available()
+
+
+def robot_file(solver: str, read_every: int = 1, baudrate: int | None = None) -> str:
+    """The (self-contained) OP3 robot file with `control.solver`, `control.read_every` and the
+    bus's baud rate set."""
+    extra = f"  solver: {solver}\n" + (f"  read_every: {read_every}\n" if read_every != 1 else "")
+    text, n = re.subn(r"(?m)^control:\n", lambda m: m[0] + extra, CONFIG.read_text(), count=1)
+    if n != 1:
+        raise RuntimeError(f"{CONFIG}: no `control:` section")
+    if baudrate:
+        text, n = re.subn(r"(?m)^  baudrate: \d+$", f"  baudrate: {baudrate}", text)
+        if n != 1:
+            raise RuntimeError(f"{CONFIG}: bus.baudrate not found")
+    return text
+
+
+def run(rate: float, seconds: float, read_every: int = 1, baudrate: int | None = None,
+        solver: str = "python") -> dict:
     tmp = Path(tempfile.mkdtemp())
     sock = tmp / "robotd.sock"
-    config = CONFIG
-    if read_every != 1 or baudrate:  # the same (self-contained) robot file, changed
-        text = CONFIG.read_text().replace(
-            "\ncontrol:\n", f"\ncontrol:\n  read_every: {read_every}\n", 1)
-        if baudrate:
-            text, n = re.subn(r"(?m)^  baudrate: \d+$", f"  baudrate: {baudrate}", text)
-            assert n == 1, "op3.yaml: bus.baudrate not found"
-        config = tmp / "op3.yaml"
-        config.write_text(text)
+    config = tmp / "op3.yaml"
+    text = robot_file(solver, read_every, baudrate)
+    config.write_text(text)
     mock = subprocess.Popen([sys.executable, "-m", "robotd", "mockbus", "--config", str(config)],
                             stdout=subprocess.PIPE, text=True)
     pty = mock.stdout.readline().strip()
+    err = (tmp / "robotd.err").open("w")
     daemon = subprocess.Popen([sys.executable, "-m", "robotd", "run", "--config", str(config),
                                "--port", pty, "--socket", str(sock), "--choreography",
                                str(CHOREO), "--rate", str(rate)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              stdout=subprocess.DEVNULL, stderr=err)
     try:
+        deadline = time.monotonic() + STARTUP_SECONDS
         while True:
             try:
-                if request(str(sock), {"cmd": "status"})["state"] == "running":
+                status = request(str(sock), {"cmd": "status"})
+                if status["state"] == "running":
                     break
+                if status["state"] == "faulted":
+                    raise StartupError(f"robotd faulted during start-up: {status.get('reason')}")
             except (FileNotFoundError, ConnectionRefusedError):
                 pass
             if daemon.poll() is not None:
-                raise RuntimeError("robotd exited during start-up")
+                last = ((tmp / "robotd.err").read_text().strip().splitlines() or ["?"])[-1]
+                raise StartupError(f"robotd exited during start-up: {last}")
+            if time.monotonic() > deadline:
+                raise StartupError(f"robotd not running after {STARTUP_SECONDS:g} s")
             time.sleep(0.1)
         before = request(str(sock), {"cmd": "status"})
         cpu0, t0 = cpu_seconds(daemon.pid), time.monotonic()
@@ -73,6 +113,8 @@ def run(rate: float, seconds: float, read_every: int = 1, baudrate: int | None =
         daemon.wait(timeout=60)
         mock.terminate()
         mock.wait(timeout=10)
+        err.close()
+        shutil.rmtree(tmp, ignore_errors=True)
     ticks = after["ticks"] - before["ticks"]
     return {"achieved_hz": round(ticks / seconds, 2), "status_rate_hz": after["rate_hz"],
             "jitter_p50_ms": after["jitter_p50_ms"], "jitter_p99_ms": after["jitter_p99_ms"],
@@ -83,13 +125,46 @@ def run(rate: float, seconds: float, read_every: int = 1, baudrate: int | None =
             **{k: after[k] for k in ("write_p50_ms", "write_p99_ms", "collect_p50_ms",
                                      "collect_p99_ms", "request_p50_ms", "request_p99_ms")},
             "cpu_percent": round(100 * cpu, 1),
+            "solver": after.get("solver", solver),
             "read_every": read_every,
-            "baudrate": int(re.search(r"(?m)^  baudrate: (\d+)$", config.read_text())[1]),
+            "baudrate": int(re.search(r"(?m)^  baudrate: (\d+)$", text)[1]),
             "seconds": seconds}
 
 
+def run_case(rate: float, seconds: float, **kw) -> dict:
+    """`run`, tried again (up to START_TRIES) when its daemon did not start."""
+    for attempt in range(1, START_TRIES + 1):
+        try:
+            return {**run(rate, seconds, **kw), "start_tries": attempt}
+        except StartupError as exc:
+            if attempt == START_TRIES:
+                raise
+            print(f"loop.py: {exc}; trying again", file=sys.stderr)
+    raise AssertionError("unreachable")
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("seconds", nargs="?", type=float, default=60.0, help="per case (60)")
+    ap.add_argument("--solver", choices=["native", "python"], default=None,
+                    help="control.solver of the daemon (default: native when built here)")
+    args = ap.parse_args(argv)
+    solver = args.solver or ("native" if native_available() else "python")
+    if solver == "native" and not native_available():
+        ap.exit(2, "loop.py: the native solver (robotd.solver._native) is not built in this "
+                   "Python: `pip install -e .` builds it; or run with --solver python\n")
+    seconds = args.seconds
+    out = {"solver": solver, "200": run_case(200.0, seconds, solver=solver),
+           "500": run_case(500.0, seconds, solver=solver),
+           "500_read_every_2": run_case(500.0, seconds, read_every=2, solver=solver),
+           "500_4mbit": run_case(500.0, seconds, baudrate=4_000_000, solver=solver)}
+    for case in ("500", "500_read_every_2", "500_4mbit"):
+        out[case]["tick_work_p99_le_0.3ms"] = out[case]["tick_work_p99_ms"] <= TICK_WORK_TARGET_MS
+    return out
+
+
 if __name__ == "__main__":
-    seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 60.0
-    print(json.dumps({"200": run(200.0, seconds), "500": run(500.0, seconds),
-                      "500_read_every_2": run(500.0, seconds, read_every=2),
-                      "500_4mbit": run(500.0, seconds, baudrate=4_000_000)}))
+    try:
+        print(json.dumps(main()))
+    except RuntimeError as exc:  # a case that did not start: one line, not a traceback
+        sys.exit(f"loop.py: {exc}")

@@ -19,7 +19,7 @@ import dynamixel_sdk as sdk
 
 from robotd.bus.mock import MockBus, MockPort
 from robotd.bus.mock.pty import PtyServer
-from robotd.bus.servo_model import servo_models
+from robotd.servos.model import servo_models
 
 BAUD = 57_600
 GOAL, PRESENT = 116, 132

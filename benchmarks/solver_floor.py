@@ -23,7 +23,7 @@ from solver import CASES, tick_times  # benchmarks/solver.py: the same runs
 
 import robotd.solver.levels as levels
 
-solve_module = importlib.import_module("robotd.solver.solve")  # the package exports `solve`
+solve_module = importlib.import_module("robotd.solver.tick")  # where the levels pass calls it
 PIN_CALLS = ("forwardKinematics", "computeJointJacobians", "updateFramePlacements",
              "getFrameJacobian", "getFrameClassicalAcceleration", "centerOfMass",
              "jacobianCenterOfMass", "rnea", "crba", "log3", "exp3", "Force")

@@ -14,10 +14,12 @@ import numpy as np
 import pinocchio as pin
 
 from robotd.cli_common import choreography_for, need_mujoco
+from robotd.config.load import bus_specs
 from robotd.errors import UserError
 from robotd.geometry import convex_hull, polygon_area
 from robotd.limits import LIMITS
 from robotd.model.robot import Robot, load_robot, sole_corners
+from robotd.model.stance import bend_directions, mirror_warnings
 from robotd.yamlio import file_problem
 
 
@@ -36,7 +38,8 @@ def robot_summary(robot: Robot) -> dict:
                          "polygon": c.polygon.round(6).tolist(),
                          "area": round(polygon_area(c.polygon), 8)})
     support = convex_hull(np.vstack(corners)) if corners else np.zeros((0, 2))
-    bus = robot.config.bus
+    bus = next(iter(bus_specs(robot.config).values()))
+    found = bend_directions(robot)
     return {
         "name": robot.name,
         "config": str(robot.path),
@@ -56,8 +59,33 @@ def robot_summary(robot: Robot) -> dict:
         "support_area": round(polygon_area(support), 8) if len(support) >= 3 else 0.0,
         "bus": {"port": bus.port, "baudrate": bus.baudrate, "protocol": bus.protocol,
                 "latency_timer": bus.latency_timer, "return_delay": bus.return_delay},
+        "buses": {name: {"port": b.port, "baudrate": b.baudrate, "protocol": b.protocol,
+                         "latency_timer": b.latency_timer, "return_delay": b.return_delay,
+                         "servos": sum(j.bus == name for j in robot.joints)}
+                  for name, b in bus_specs(robot.config).items()},
         "rate_hz": robot.config.control.rate_hz,
+        "bends": [{"joint": b.joint, "kind": b.kind, "plus": b.plus, "minus": b.minus,
+                   "range": b.range_words} for b in found.bends],
+        "warnings": mirror_warnings(found),
+        "servo_gains": servo_gains(robot),
     }
+
+
+def servo_gains(robot: Robot) -> list[dict]:
+    """One entry per servo model and gains in use: the gains (register values: the configured
+    ones, the factory value for the rest), which of them are configured, the holding stiffness
+    they give [N·m/rad] (ServoModel.stiffness) and the joints with them."""
+    groups: dict[tuple, dict] = {}
+    for j in robot.joints:
+        if j.servo is None:
+            continue
+        gains = j.servo.default_gains | j.gains
+        key = (j.servo.name, tuple(sorted(gains.items())))
+        entry = groups.setdefault(key, {
+            "servo": j.servo.name, "gains": gains, "configured": sorted(j.gains),
+            "stiffness": round(j.servo.stiffness(j.gains), 4), "joints": []})
+        entry["joints"].append(j.name)
+    return list(groups.values())
 
 
 def _print_summary(s: dict) -> None:
@@ -69,9 +97,12 @@ def _print_summary(s: dict) -> None:
     cx, cy, cz = s["com"]
     print(f"CoM      [{cx:+.4f}, {cy:+.4f}, {cz:+.4f}] m at the initial pose")
     print(f"loop     {s['rate_hz']:g} Hz")
-    b = s["bus"]
-    print(f"bus      {b['port']}  {b['baudrate']} bit/s  protocol {b['protocol']}  "
-          f"latency timer {b['latency_timer']} ms  return delay {b['return_delay']} µs")
+    several = len(s["buses"]) > 1 or "bus" not in s["buses"]
+    for name, b in s["buses"].items():
+        label, count = (f"{name}: ", f"  ({b['servos']} servos)") if several else ("", "")
+        print(f"bus      {label}{b['port']}  {b['baudrate']} bit/s  protocol {b['protocol']}  "
+              f"latency timer {b['latency_timer']} ms  return delay {b['return_delay']} µs"
+              f"{count}")
     print("\n  id  joint                  servo          dir   offset    range [rad]"
           "          v max   initial")
     for j in s["joints"]:
@@ -81,6 +112,14 @@ def _print_summary(s: dict) -> None:
               f"{j['initial']:+7.3f}")
     for name in s["passive"]:
         print(f"   -  {name:<22} passive")
+    if s["servo_gains"]:
+        print("\n  servo          gains (* configured, others factory)   stiffness     joints")
+        for g in s["servo_gains"]:
+            gains = " ".join(f"{k} {v}{'*' if k in g['configured'] else ''}"
+                             for k, v in g["gains"].items())
+            names = ", ".join(g["joints"][:3]) + (f" (+{len(g['joints']) - 3} more)"
+                                                  if len(g["joints"]) > 3 else "")
+            print(f"  {g['servo']:<14} {gains:<37} {g['stiffness']:6.2f} N·m/rad  {names}")
     if s["contacts"]:
         print("\n  contact        frame              mu    active  corners  sole area")
         for c in s["contacts"]:
@@ -88,6 +127,12 @@ def _print_summary(s: dict) -> None:
                   f"{len(c['polygon']):>7}  {c['area'] * 1e4:7.1f} cm²")
         print(f"\nsupport polygon of the active contacts: {len(s['support_polygon'])} corners, "
               f"{s['support_area'] * 1e4:.1f} cm²")
+    if s["bends"]:
+        print("\n  bend directions at the initial pose (+: where a joint's positive direction "
+              "moves its limb)")
+        print("  joint                  axis   +              range [rad]")
+        for b in s["bends"]:
+            print(f"  {b['joint']:<22} {b['kind']:<6} {b['plus']:<14} {b['range']}")
 
 
 def cmd_check(args: argparse.Namespace) -> int:
@@ -97,6 +142,8 @@ def cmd_check(args: argparse.Namespace) -> int:
         print(json.dumps(summary))
     else:
         _print_summary(summary)
+    for line in summary["warnings"]:
+        print(f"{robot.path}: warning: {line}", file=sys.stderr)
     return 0
 
 
@@ -173,6 +220,12 @@ def cmd_limits(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_studio(args: argparse.Namespace) -> int:
+    from robotd.studio import run as studio
+
+    return studio.main(studio.studio_args(args))
+
+
 def cmd_generate(args: argparse.Namespace) -> int:
     check_output_file("-o", args.output, ".npz")
     _check_rate_duration(args)
@@ -215,29 +268,34 @@ def cmd_mockbus(args: argparse.Namespace) -> int:
 
 
 def cmd_scan(args: argparse.Namespace) -> int:
-    from robotd.bus.scan import compare, scan
+    from robotd.bus.scan import scan_targets
 
     protocols = [float(args.protocol)] if args.protocol else None
-    found = scan(args.port, args.baud or None, protocols)
-    if args.json:
-        print(json.dumps([{"id": f.id, "model": f.model, "model_number": f.model_number,
-                           "firmware": f.firmware, "baudrate": f.baudrate,
-                           "protocol": f.protocol} for f in found]))
-    else:
-        print(f"{len(found)} servo(s) on {args.port}")
-        for f in found:
-            print(f"  id {f.id:>3}  {f.model:<14} model {f.model_number:<5} firmware "
-                  f"{f.firmware if f.firmware is not None else '?':<4} {f.baudrate:>8} bit/s  "
-                  f"protocol {f.protocol}")
-    if args.config:
-        problems = compare(found, load_robot(args.config))
-        for line in problems:
-            print(line, file=sys.stderr if args.json else sys.stdout)
-        if problems:
-            return 1
+    robot = load_robot(args.config) if args.config else None
+    targets = scan_targets(robot, args.port, args.bus)
+    listing, failed = [], False
+    for target in targets:
+        found = target.run(args.baud or None, protocols)
+        where = f"{target.port}" + (f" (bus {target.bus})" if target.named else "")
+        listing += [{"id": f.id, "model": f.model, "model_number": f.model_number,
+                     "firmware": f.firmware, "baudrate": f.baudrate, "protocol": f.protocol,
+                     **({"bus": target.bus} if target.named else {})} for f in found]
         if not args.json:
-            print(f"matches {args.config}")
-    return 0
+            print(f"{len(found)} servo(s) on {where}")
+            for f in found:
+                print(f"  id {f.id:>3}  {f.model:<14} model {f.model_number:<5} firmware "
+                      f"{f.firmware if f.firmware is not None else '?':<4} {f.baudrate:>8} "
+                      f"bit/s  protocol {f.protocol}")
+        if robot is not None:
+            problems = target.compare(found)
+            for line in problems:
+                print(line, file=sys.stderr if args.json else sys.stdout)
+            failed |= bool(problems)
+            if not problems and not args.json:
+                print(f"matches {args.config}" + (f" (bus {target.bus})" if target.named else ""))
+    if args.json:
+        print(json.dumps(listing))
+    return 1 if failed else 0
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -253,7 +311,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     robot = load_robot(args.config)
     choreo = choreography_for(robot, args.choreography)
     rec = simulate(robot, choreo, consistency=not args.no_consistency, rate_hz=args.rate,
-                   duration=args.duration, mjcf=args.mjcf)
+                   duration=args.duration, mjcf=args.mjcf,
+                   **({} if args.hold is None else {"hold": args.hold}))
     rec.save(args.output)
     s = summary(rec)
     if args.json:
@@ -261,8 +320,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         return 0
     print(f"{args.output}: {s['ticks']} ticks of {choreo.name} on the simulated {robot.name} "
           f"({rec['sim_model']}){' (no consistency)' if args.no_consistency else ''}")
-    print(f"  {'FELL' if s['fell'] else 'stayed up'}: uprightness min {s['upright_min']:.3f}, "
-          f"feet slip max {s['slip_max_mm']:.1f} mm")
+    fell = f"FELL at {s['fell_t']:.2f} s" if s["fell"] else "stayed up"
+    print(f"  {fell}: uprightness min {s['upright_min']:.3f} at {s['upright_min_t']:.2f} s "
+          f"(judged over the run and a {s['hold_s']:g} s hold), feet slip max "
+          f"{s['slip_max_mm']:.1f} mm")
+    if s["tipping_end"]:
+        capture = s["capture_margin_end_mm"]
+        print(f"  still tipping at the end: leaning further at {s['tilt_rate_end']:.2f} rad/s, "
+              "capture point " + (f"{abs(capture):.0f} mm {'inside' if capture >= 0 else 'outside'}"
+                                  " the soles" if capture is not None else "undefined"))
     print(f"  simulated ZMP inside the soles {100 * s['sim_zmp_inside']:.1f} % of ticks "
           f"(planned {100 * s['planned_zmp_inside']:.1f} %), corrected {s['corrected']}")
     for name, err in s["final_error_mm"].items():
@@ -276,6 +342,10 @@ def _check_rate_duration(args: argparse.Namespace) -> None:
         raise UserError(f"--rate: out of range (got {args.rate:g}, expected 1 to 2000 Hz)")
     if args.duration is not None and not 0 < args.duration <= 86400:
         raise UserError(f"--duration: out of range (got {args.duration:g}, expected 0 < s ≤ 86400)")
+    hold = getattr(args, "hold", None)
+    if hold is not None and not 0 <= hold <= LIMITS.sim_hold_seconds:
+        raise UserError(f"--hold: out of range (got {hold:g}, expected 0 ≤ s ≤ "
+                        f"{LIMITS.sim_hold_seconds:g}: limits.sim_hold_seconds)")
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -294,7 +364,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_check)
     p = sub.add_parser("run", help="run the daemon: stream the choreography to the servos")
     p.add_argument("--config", required=True, help="robot YAML file")
-    p.add_argument("--port", help="serial device (default: the config's bus.port)")
+    p.add_argument("--port", action="append", metavar="[NAME=]PATH",
+                   help="serial device of bus NAME (repeatable), or PATH for a one-bus config "
+                        "(default: the config's ports)")
     p.add_argument("--socket", help="control socket (default: the config's control.socket)")
     p.add_argument("--choreography", help="choreography YAML (default: the config's)")
     p.add_argument("--duration", type=float, help="stop after this many seconds of motion")
@@ -319,7 +391,10 @@ def build_parser() -> argparse.ArgumentParser:
                                   "the config's sim.mjcf or the model built from the config")
     p.add_argument("--rate", type=float, help="loop rate in Hz (default: control.rate_hz)")
     p.add_argument("--duration", type=float,
-                   help="seconds of motion (default: the choreography's plus 1 s)")
+                   help="seconds of motion (default: the choreography's)")
+    p.add_argument("--hold", type=float,
+                   help="seconds simulated after the motion, its last targets held, so that a "
+                        "robot still tipping falls within the run (default 2)")
     p.add_argument("--json", action="store_true", help="one JSON object of the figures")
     p.set_defaults(func=cmd_simulate)
     p = sub.add_parser("generate", help="run a choreography offline into an NPZ file")
@@ -335,29 +410,64 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("recording", help=".npz from generate, simulate or record")
     p.add_argument("-o", "--output", required=True, help="output directory")
     p.set_defaults(func=cmd_plot)
-    p = sub.add_parser("mockbus", help="serve a robot's virtual servos on a pseudo-terminal")
+    p = sub.add_parser("mockbus", help="serve a robot's virtual servos on pseudo-terminals, "
+                                       "one per bus",
+                       description="Serves every bus of the config on a pty of its own and "
+                                   "prints where: the path for a one-bus config, else a line "
+                                   "'bus NAME: PATH' per bus. A fault flag's ID may be written "
+                                   "BUS/ID (needed when the id is on several buses).")
     p.add_argument("--config", required=True, help="robot YAML file (servo ids and models)")
     p.add_argument("--trace", help="JSONL of every instruction received and register change")
-    p.add_argument("--link", help="also keep a symlink at this path to the current pty")
+    p.add_argument("--link", help="also keep a symlink at this path to the current pty (with "
+                                  "several buses: PATH.NAME for each)")
     p.add_argument("--silent", action="append", default=[], metavar="ID:[+]START[:DUR]",
                    help="servo ID stops answering at START s for DUR s (default: for good); "
                         "+START counts from the first torque-on")
     p.add_argument("--overload", action="append", default=[], metavar="ID:[+]T",
                    help="overload shutdown of servo ID at T s (+T: from the first torque-on)")
-    p.add_argument("--vanish", action="append", default=[], metavar="[+]START:DUR",
-                   help="the whole bus disappears (pty closed) at START s for DUR s (+START: "
-                        "from the first torque-on)")
+    p.add_argument("--vanish", action="append", default=[], metavar="[BUS/][+]START:DUR",
+                   help="the bus disappears (pty closed) at START s for DUR s (+START: "
+                        "from the first torque-on); every bus unless BUS/ is given")
+    p.add_argument("--late-ping", action="append", default=[], metavar="ID:DELAY_MS[:COUNT]",
+                   help="servo ID's first COUNT ping replies (default 1, 0: every one) come "
+                        "DELAY_MS late, after the host gave up on them (start-up robustness)")
+    p.add_argument("--short-reads", type=float, default=0.0, metavar="P",
+                   help="each reply loses a random tail with probability P until the first "
+                        "torque-on (start-up robustness)")
     p.add_argument("--corrupt", type=float, default=0.0, help="fraction of reply bytes flipped")
     p.add_argument("--delay", type=float, default=0.0, help="extra reply delay [s]")
-    p.add_argument("--seed", type=int, default=0, help="seed of the corruption")
+    p.add_argument("--seed", type=int, default=0, help="seed of the corruption and short reads")
     p.set_defaults(func=cmd_mockbus)
-    p = sub.add_parser("scan", help="find every servo on a port (all baud rates, protocols)")
-    p.add_argument("--port", required=True, help="serial device, e.g. /dev/ttyUSB0")
+    p = sub.add_parser("scan", help="find every servo on a port, or on each bus of a config "
+                                    "(all baud rates, protocols)")
+    p.add_argument("--port", action="append", metavar="[NAME=]PATH",
+                   help="serial device to scan (with --config: in place of bus NAME's port; "
+                        "default: every bus's port from the config)")
+    p.add_argument("--bus", help="only this bus of the config")
     p.add_argument("--baud", type=int, action="append", help="baud rate(s) to try")
     p.add_argument("--protocol", choices=["1", "2"], help="only this protocol")
-    p.add_argument("--config", help="compare with this robot config")
+    p.add_argument("--config", help="compare with this robot config (each bus with its servos)")
     p.add_argument("--json", action="store_true", help="one JSON list of the servos found")
     p.set_defaults(func=cmd_scan)
+    p = sub.add_parser("studio", help="the figure in 3-D in a browser: drag targets, live "
+                                      "through the solver; timeline; keyframes")
+    p.add_argument("config", nargs="?", help="robot YAML file (with --attach: default the "
+                                             "daemon's)")
+    p.add_argument("choreography", nargs="?", help="choreography YAML (default: the config's)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to serve on (default 127.0.0.1: reach it through an SSH tunnel)")
+    p.add_argument("--port", type=int, default=8080, help="port to serve on (default 8080)")
+    p.add_argument("--attach", metavar="SOCKET",
+                   help="draw a running daemon (its control socket) and send it the drags")
+    p.add_argument("--recording", action="append", metavar="NPZ",
+                   help="a recording for the timeline (repeat: shown side by side)")
+    p.add_argument("--no-balance", action="store_true",
+                   help="plan without robotd's default balance tracks (the choreography's only)")
+    p.add_argument("--no-ghost", action="store_true",
+                   help="no kinematic-only ghost (halves the studio's solver work)")
+    p.add_argument("--save", metavar="YAML", help="where the panel saves the keyframes")
+    p.add_argument("--rate", type=float, help="solver rate in Hz (default: control.rate_hz)")
+    p.set_defaults(func=cmd_studio)
     p = sub.add_parser("config-reference", help="print the config reference (Markdown)")
     p.set_defaults(func=cmd_config_reference)
     p = sub.add_parser("limits", help="print every size and time limit (Markdown)")

@@ -3,11 +3,12 @@
 A Dynamixel in position mode is a P controller on its motor's voltage: at an error e it delivers
 about kp e of torque (up to stall), less its back-EMF damping c q̇, and part of that torque spins
 its own rotor (reflected inertia I_a, the armature; see `robotd/model/actuators.py` for the
-figures). Asked to follow a planned angle θ while the motion needs torque τ from it, it follows
-where kp (goal − θ) = τ + I_a θ̈ + c θ̇, so a goal equal to θ leaves it short by that over kp: an
-OP3's knees sag by 35–40 mrad under its own weight (measured in MuJoCo), which pitches its trunk
-by several degrees and moves the ZMP the plan relied on, and in a fast sway its ankles lag by
-50 mrad more.
+figures: kp is the stiffness the joint's configured servo gains give, `joints.<j>.gains`, so a
+servo set stiffer on the robot is led less). Asked to follow a planned angle θ while the motion
+needs torque τ from it, it follows where kp (goal − θ) = τ + I_a θ̈ + c θ̇, so a goal equal to θ
+leaves it short by that over kp: an OP3's knees sag by 35–40 mrad under its own weight (measured in
+MuJoCo), which pitches its trunk by several degrees and moves the ZMP the plan relied on, and in a
+fast sway its ankles lag by 50 mrad more.
 
 `Compliance` writes the goal that far ahead of the plan, from the planned torques (feed-forward:
 the torques come from the plan, not from measured positions, so nothing is fed back and nothing
@@ -59,12 +60,15 @@ class Compliance:
         self.lead = self.target_lead(tau, v, a)
         return self.lead
 
-    def update(self, tau: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """This tick's lead: toward that of (τ, θ̇, θ̈) by at most `max_rate` · dt."""
+    def update(self, tau: np.ndarray, v: np.ndarray, a: np.ndarray,
+               ticks: float = 1.0) -> np.ndarray:
+        """This tick's lead: toward that of (τ, θ̇, θ̈) by at most `max_rate` · dt · `ticks`
+        (`ticks` > 1: the step after an overrun, which stands for the skipped ticks too)."""
         target = self.target_lead(tau, v, a)
         if np.isfinite(target).all():
             target -= self.lead
-            np.minimum(target, self.step, out=target)
-            np.maximum(target, -self.step, out=target)
+            step = self.step * ticks
+            np.minimum(target, step, out=target)
+            np.maximum(target, -step, out=target)
             self.lead = self.lead + target
         return self.lead

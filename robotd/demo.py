@@ -1,8 +1,12 @@
 """`make demo`: the whole product on the embedded default robot, against the mock bus.
 
-Starts `robotd mockbus` for human34, runs the daemon on it with the paper's reach, moves the
-hand target live through the control socket, records, stops cleanly, plots, and prints where the
-figures are and the loop statistics.
+First opens robotd studio on the paper's Fig. 1 scene (human34's reach with the paper's own
+tracks, `balance: false`: the consistent plan shifts its weight, the translucent kinematic-only
+ghost does not) and prints its address. Then starts `robotd mockbus` for human34, runs the daemon
+on it with the paper's reach, moves the hand target live through the control socket, records,
+stops cleanly, plots, and prints where the figures are and the loop statistics; the studio
+stays up until Ctrl-C when run from a terminal (`--no-studio`: the daemon part only, and exit;
+`robotd studio CONFIG --recording out/demo/recording.npz` plays the daemon's recording).
 """
 
 from __future__ import annotations
@@ -35,7 +39,51 @@ def _wait(sock: Path, state: str, daemon: subprocess.Popen, timeout: float = 60)
     raise SystemExit(f"robotd did not reach {state!r} within {timeout:g} s")
 
 
-def main(out: str = "out/demo") -> int:
+FIG1 = ROOT / "configs" / "choreography" / "human34_reach.yaml"
+
+
+def open_fig1(port: int = 8080, recordings: tuple[str, ...] = ()):  # noqa: ANN201 - a Studio
+    """The studio on the paper's Fig. 1 scene (None, said why, when it cannot open)."""
+    from robotd.errors import UserError
+    from robotd.studio.run import StudioArgs, open_studio
+
+    try:
+        return open_studio(StudioArgs(str(ROOT / "configs" / "human34.yaml"), str(FIG1),
+                                      port=port, balance=False, recordings=recordings))
+    except UserError as exc:
+        print(f"robotd studio not opened: {' '.join(exc.lines)}")
+        return None
+
+
+def main(out: str = "out/demo", studio: bool = True, port: int = 8080) -> int:
+    fig1 = open_fig1(port) if studio else None
+    if fig1 is not None:
+        print(f"robotd studio: {fig1.url} — the paper's Fig. 1: human34 reaching with its own "
+              "tracks (balance: false); solid: physically consistent, translucent: kinematic "
+              "only. Drag the gizmos.", flush=True)
+    try:
+        code = _daemon_demo(out)
+    except BaseException:
+        if fig1 is not None:
+            fig1.close()
+        raise
+    if fig1 is None:
+        return code
+    if not sys.stdin.isatty():  # nobody at a terminal to look at it or press Ctrl-C: done
+        fig1.close()
+        return code
+    print(f"robotd studio still at {fig1.url} (Ctrl-C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        fig1.close()
+    return code
+
+
+def _daemon_demo(out: str) -> int:
     out_dir = (ROOT / out).resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
     config = ROOT / "configs" / "human34.yaml"
@@ -87,4 +135,10 @@ def main(out: str = "out/demo") -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m robotd.demo", description=__doc__.splitlines()[0])
+    ap.add_argument("--no-studio", action="store_true", help="the daemon part only, then exit")
+    ap.add_argument("--port", type=int, default=8080, help="the studio's port (default 8080)")
+    a = ap.parse_args()
+    raise SystemExit(main(studio=not a.no_studio, port=a.port))

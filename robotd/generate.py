@@ -7,10 +7,8 @@ import numpy as np
 from robotd.choreography import Choreography
 from robotd.model.robot import Robot
 from robotd.motion import Motion
-from robotd.recording import CHECKS, Recorder, Recording
+from robotd.recording import Recorder, Recording
 from robotd.solver import SolverParams
-
-__all__ = ["CHECKS", "Recorder", "Recording", "generate"]  # re-exported (simulate)
 
 
 def generate(robot: Robot, choreography: Choreography, params: SolverParams,

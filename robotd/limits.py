@@ -22,6 +22,7 @@ class Limits:
     urdf_links: int = 1_000  # links (and joints) of a URDF, or links of an inline `model.links`
     mjcf_bytes: int = 4 * 1024 * 1024  # the MJCF file `sim.mjcf` names (OP3's: 12 kB)
     problems_shown: int = 20  # problem lines printed for one file (the rest are counted)
+    names_listed: int = 12  # known names listed in one "expected" (more: only "did you mean")
     # --- choreography --------------------------------------------------------------------------
     keyframes_per_track: int = 10_000  # keyframes of one track (30 per second for 5 minutes)
     keyframes_total: int = 10_000  # keyframes of all tracks of one choreography together
@@ -56,9 +57,34 @@ class Limits:
     recording_chunk_ticks: int = 1_000  # ticks held in memory before a chunk goes to disk
     recording_chunks_waiting: int = 8  # full chunks waiting for the disk (more: recording fails)
     save_seconds: float = 120.0  # finishing a recording's .npz at exit, after the stop
+    sim_hold_seconds: float = 600.0  # `robotd simulate --hold`: physics run on after the motion
+    # --- the loop's clock ----------------------------------------------------------------------
+    catch_up_seconds: float = 0.05  # the longest step one tick makes after an overrun
+    # --- buses (robotd/bus) ---------------------------------------------------------------------
+    bus_tries: int = 5  # tries of each start-up ping, read and write before it is a bus error
+    bus_quiet_seconds: float = 0.02  # a retry waits for this much quiet (late replies drained)
+    bus_drain_seconds: float = 0.5  # the longest one such drain lasts (a line never quiet)
+    bus_period_share: float = 0.8  # share of a tick a bus's wire time may take (rest: slack)
+    bus_reads_per_window: int = 2  # a read plan reads each servo this often per reply_window
+    bus_count: int = 16  # buses of one config (`buses:`): each one a port and a worker thread
+    bus_worker_seconds: float = 10.0  # one exchange of a bus worker before the bus counts gone
     # --- loads beside the loop -----------------------------------------------------------------
     load_seconds: float = 60.0  # parsing + validating one socket `load` (in a child process)
     load_memory_bytes: int = 1024 * 1024 * 1024  # address space the loading child may add
+    # --- the state stream (`subscribe`) and robotd studio --------------------------------------
+    stream_subscribers: int = 4  # state-stream subscribers at once (one shared encode a frame)
+    stream_rate_hz: float = 30.0  # frames per second a subscriber may ask for (at most)
+    studio_mesh_bytes: int = 64 * 1024 * 1024  # one URDF visual mesh file the studio reads
+    studio_scene_hz: float = 30.0  # the studio's scene updates per second (from its solver)
+    studio_recording_bytes: int = 1024 * 1024 * 1024  # a recording the studio's timeline opens
+    # --- the network (robotd/network: zenoh, ROS 2) ------------------------------------------
+    network_publish_hz: float = 200.0  # `network.publish_rate` at most (the loop's rate at most)
+    network_message_bytes: int = 64 * 1024  # one target message or command query from a peer
+    network_queries: int = 64  # command queries waiting for the loop (more: "busy")
+    network_endpoints: int = 16  # `network.listen` / `network.connect` entries each
+    network_close_seconds: float = 5.0  # closing the zenoh session at exit, before giving up
+    # --- the solver ----------------------------------------------------------------------------
+    solver_stacks: int = 16  # row stacks one Workspace keeps (one per set of tracks; then anew)
 
 
 LIMITS = Limits()

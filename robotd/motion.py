@@ -3,6 +3,7 @@ solver and the integrator. `robotd generate` runs it offline; the daemon runs th
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -198,6 +199,7 @@ class Motion:
         self.goal = self._goal(self.q)
         self._paused: list[tuple[Track, Trajectory]] | None = None
         self._size = robot_size(robot)  # m, what `set_target` measures position targets by
+        self._stepped: SolverParams | None = None  # params for the last step longer than dt
 
     @property
     def paused(self) -> bool:
@@ -327,7 +329,7 @@ class Motion:
         key = tuple(map(id, contacts))
         if self._split[0] != key:
             self._split = (key, ContactSplit(contacts))
-        return joint_torques(self.ws, self.q, self.v, a, self._split[1])
+        return joint_torques(self.ws, self.q, self.v, a, self._split[1], self.params.solver)
 
     def _goal(self, q: np.ndarray) -> np.ndarray:
         goal = q[self.ws.idx_q] + self.compliance.lead
@@ -354,19 +356,33 @@ class Motion:
             elif not ev.active:
                 self.contacts.pop(ev.contact, None)
 
-    def step(self) -> Tick:
+    def _params_for(self, dt: float) -> SolverParams:
+        """The solver's parameters for a step of `dt` (its braking rows count that step's
+        travel); the period's own are `params`."""
+        if abs(dt - self.params.dt) <= 1e-12 * self.params.dt:
+            return self.params
+        if self._stepped is None or self._stepped.dt != dt:
+            self._stepped = dataclasses.replace(self.params, dt=dt)
+        return self._stepped
+
+    def step(self, dt: float | None = None) -> Tick:
+        """One tick: solve at the current state, integrate over `dt` (default the period;
+        after an overrun the daemon passes the time since the last tick, so the choreography
+        keeps the clock's pace: the solver's step and the lead's rate limit use the same dt)."""
         if self._paused is None:
             self._apply_events()
-        dt = self.params.dt
+        params = self._params_for(self.params.dt if dt is None else dt)
+        dt = params.dt
         contacts = list(self.contacts.values())
         sol = solve(self.ws, State(self.t, self.q, self.v, self._active), self.tracks, contacts,
-                    self.params)
+                    params)
         self._active = sol.active
         t = self.t
         if np.all(np.isfinite(sol.a)):
             tau = self._torques(contacts, sol.a)
             self.q, self.v, clamped = integrate(self.ws, self.q, self.v, sol.a, dt)
-            self.compliance.update(tau, self.v[self.ws.idx_v], sol.a[self.ws.idx_v])
+            self.compliance.update(tau, self.v[self.ws.idx_v], sol.a[self.ws.idx_v],
+                                   dt / self.params.dt)
         else:
             tau = np.full(len(self.ws.idx_q), np.nan)
             clamped = np.zeros(len(self.ws.idx_q), dtype=bool)

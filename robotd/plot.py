@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robotd.checks import CHECKS, Check
 from robotd.errors import UserError
 
 REQUIRED = ("t", "zmp", "polygon", "valid", "corrected", "goal", "joint_names", "joint_lower",
@@ -99,8 +100,10 @@ def plot_recording(path: str | Path, out_dir: str | Path) -> list[Path]:
     ax.plot(t, d["wrench"][:, 2], lw=1, label="f_z")
     corrected = d["corrected"].astype(bool)
     if corrected.any():
+        failed = ", ".join(f"{check} {n}" for check, n in failed_counts(d).items())
         ax.scatter(t[corrected], d["wrench"][corrected, 2], s=6, color="tab:orange",
-                   label=f"corrected ({int(corrected.sum())} ticks)", zorder=3)
+                   label=f"corrected ({int(corrected.sum())} ticks"
+                   + (f"; failed: {failed})" if failed else ")"), zorder=3)
     ax.axhline(0, color="k", lw=0.8)
     if "sim_normal_force" in d:
         ax.plot(t, d["sim_normal_force"], lw=1, color="tab:red", alpha=0.7,
@@ -127,11 +130,18 @@ def plot_recording(path: str | Path, out_dir: str | Path) -> list[Path]:
     # 6. What the physics did (`robotd simulate` recordings).
     if "upright" in d:
         fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-        fell = bool(d["fell"]) if "fell" in d else False
         axes[0].plot(t, d["upright"], lw=1)
         axes[0].axhline(0.95, color="tab:red", lw=0.8, ls="--")
-        axes[0].set(ylabel="uprightness", title=f"{title}: in physics "
-                    f"({'FELL' if fell else 'stayed up'})")
+        hold = float(d["hold"]) if "hold" in d else 0.0
+        if hold > 0 and len(t):
+            for ax in axes:
+                ax.axvspan(t[-1] - hold, t[-1], color="0.5", alpha=0.1, lw=0)
+            axes[0].text(t[-1] - hold / 2, 0.5, "hold", transform=axes[0].get_xaxis_transform(),
+                         ha="center", color="0.4", fontsize=8)
+        if "upright_min_t" in d:
+            axes[0].scatter([float(d["upright_min_t"])], [float(np.min(d["upright"]))], s=12,
+                            color="tab:red", zorder=3)
+        axes[0].set(ylabel="uprightness", title=f"{title}: in physics ({_fall_label(d)})")
         for i, name in enumerate(d["contact_names"]):
             axes[1].plot(t, 1e3 * d["foot_slip"][:, i], lw=1, label=str(name))
         axes[1].set(ylabel="foot slip [mm]")
@@ -143,6 +153,34 @@ def plot_recording(path: str | Path, out_dir: str | Path) -> list[Path]:
         axes[2].legend(fontsize=8)
         written.append(_save(fig, out / "physics.png"))
     return written
+
+
+def failed_counts(d: dict) -> dict[Check, int]:
+    """Ticks on which the uncorrected motion failed each check (`failed_checks`), in `Check`
+    order, the checks never failed left out. Columns of names this robotd does not know are
+    skipped; a recording without the columns counts nothing."""
+    if "failed_checks" not in d or "check_names" not in d:
+        return {}
+    names = [str(name) for name in np.atleast_1d(d["check_names"]).tolist()]
+    failed = np.asarray(d["failed_checks"], dtype=bool)
+    if failed.ndim != 2 or failed.shape[1] != len(names):
+        return {}  # not the layout of `robotd.recording`
+    counts = {Check(name): int(failed[:, i].sum()) for i, name in enumerate(names)
+              if name in CHECKS}
+    return {check: counts[check] for check in CHECKS if counts.get(check)}
+
+
+def _fall_label(d: dict) -> str:
+    """'stayed up', 'FELL at 1.52 s' or 'FELL: still tipping at the end' (older recordings:
+    their `fell` only)."""
+    if not ("fell" in d and bool(d["fell"])):
+        return "stayed up"
+    fell_t = float(d["fell_t"]) if "fell_t" in d else float("nan")
+    if not np.isfinite(fell_t):
+        return "FELL"
+    if "tipping_end" in d and bool(d["tipping_end"]) and fell_t >= float(d["t"][-1]) - 1e-9:
+        return "FELL: still tipping at the end"
+    return f"FELL at {fell_t:.2f} s"
 
 
 def _joint_grid(plt, n: int):

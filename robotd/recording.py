@@ -24,9 +24,9 @@ from typing import Any
 
 import numpy as np
 
+from robotd.checks import CHECKS
 from robotd.model.actuators import actuator_figures
 
-CHECKS = ("pull", "friction", "zmp", "yaw", "margin", "capture")
 # Per-tick keys in file order (polygon, padded per row, is written after them).
 ROW_KEYS = ("t", "q", "v", "a", "zmp", "wrench", "polygon", "valid", "corrected", "track_error",
             "goal", "torque", "com", "capture_point", "zmp_margin", "failed_checks", "damping",
@@ -65,7 +65,7 @@ def meta_arrays(motion: Any) -> dict[str, np.ndarray]:
     robot = motion.robot
     return dict(
         joint_names=np.array([j.name for j in robot.joints]),
-        track_names=np.array(motion.names), check_names=np.array(CHECKS),
+        track_names=np.array(motion.names), check_names=np.array([c.value for c in CHECKS]),
         joint_lower=motion.ws.lower.copy(), joint_upper=motion.ws.upper.copy(),
         torque_limit=np.array([actuator_figures(robot, j).torque if j.servo else np.nan
                                for j in robot.joints]),

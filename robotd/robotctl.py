@@ -94,19 +94,24 @@ def _add_argument(parser: argparse.ArgumentParser, a: Arg) -> None:
     """One registry argument as a robotctl argument (dest: the JSON key)."""
     kw: dict = {"help": a.help + (f" (default {a.default:g})" if isinstance(a.default, float)
                                   else "")}
+    if a.type == "boolean" and a.option and a.default is False:  # a flag: `--end`
+        parser.add_argument(f"--{a.name}", dest=a.name, action="store_const", const="on",
+                            default=None, help=kw["help"])
+        return
     if a.type == "boolean":
         kw["choices"] = [_BOOL_WORDS[c] for c in (a.choices or (True, False))]
     elif a.choices:
         kw["choices"] = list(a.choices)
     else:
-        kw["type"] = {"string": str, "number": float, "integer": int, "numbers": float}[a.type]
-    if a.type == "numbers":
-        kw["nargs"] = "+"
+        kw["type"] = {"string": str, "number": float, "integer": int, "numbers": float,
+                      "strings": str}[a.type]
+    if a.type in ("numbers", "strings"):
+        kw["nargs"] = "+" if a.required else "*"
     if a.option:
         parser.add_argument(f"--{a.name}", dest=a.name, default=None,
                             metavar=a.metavar or a.name.upper(), **kw)
         return
-    if not a.required:
+    if not a.required and "nargs" not in kw:
         kw["nargs"] = "?"
     if "choices" not in kw:
         kw["metavar"] = a.metavar or a.name.upper()
@@ -128,6 +133,9 @@ def build_parser() -> argparse.ArgumentParser:
         sp = sub.add_parser(c.name, help=c.help, description=c.help, parents=[common])
         for a in c.args:
             _add_argument(sp, a)
+    from robotd.network import fleet
+
+    fleet.add_parser(sub, common)
     return p
 
 
@@ -137,7 +145,7 @@ def payload_of(args: argparse.Namespace) -> dict:
     payload: dict = {"cmd": command.name}
     for a in command.args:
         value = getattr(args, a.name, None)
-        if value is None:
+        if value is None or value == []:
             continue
         if a.type == "boolean":
             value = value == "on"
@@ -148,6 +156,10 @@ def payload_of(args: argparse.Namespace) -> dict:
 def main(argv: list[str] | None = None) -> int:
     p = build_parser()
     args = p.parse_args(argv)
+    if args.cmd == "fleet":  # over zenoh, not the socket
+        from robotd.network import fleet
+
+        return fleet.run(args)
     path = getattr(args, "socket", DEFAULT_SOCKET)
     payload = payload_of(args)
     try:

@@ -17,6 +17,7 @@ import typing
 from dataclasses import MISSING
 from typing import Any, Literal, get_args, get_origin
 
+from robotd.names import did_you_mean
 from robotd.yamlio import KeyPath, Kind, Source
 
 
@@ -119,7 +120,8 @@ def parse_value(tp: Any, raw: Any, path: KeyPath, src: Source, meta: dict | None
             raw = float(raw)  # `protocol: 2` means 2.0
         if raw in args and type(raw) in {type(a) for a in args}:
             return raw
-        src.problem(path, "not an allowed value", raw, describe(tp))
+        src.problem(path, "not an allowed value", raw, describe(tp) + did_you_mean(
+            raw, [a for a in args if isinstance(a, str)]))
         return INVALID
     if tp is bool:
         if isinstance(raw, bool):

@@ -1,27 +1,48 @@
 """`robotd simulate`: the choreography through the daemon loop against the MuJoCo robot, faster
 than real time (a virtual clock), recorded in the `robotd generate` format plus what the physics
 did: the base pose, uprightness, the simulated ZMP (centre of pressure of the floor contact
-forces), foot slip and whether the robot fell."""
+forces), foot slip and whether the robot fell.
+
+A fall is judged over every sample of the run and of a hold after it (`HOLD` s by default, the
+last targets held), so a robot that was toppling when the choreography ended shows it: fell when
+the base tilted past `FALL_UPRIGHT` or sank below `FALL_HEIGHT` of its start height at any sample,
+or when it was still tipping at the end (its capture point `TIP_MARGIN` outside the soles: no
+ankle torque can bring it back; or tilted past `TIP_TILT` and leaning further)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+import pinocchio as pin
 
 from robotd.bus.sim import SimBus, SimSample, SimWorld
 from robotd.choreography import Choreography
+from robotd.clock import VirtualClock
 from robotd.daemon import Daemon
-from robotd.daemon.clock import VirtualClock
 from robotd.errors import UserError
-from robotd.generate import Recorder, Recording
 from robotd.geometry import convex_hull
+from robotd.limits import LIMITS
 from robotd.model.robot import Robot
+from robotd.recording import Recorder, Recording
 from robotd.solver.consistency import signed_margin
 from robotd.solver.kinematics import Kinematics
 
 FALL_UPRIGHT = 0.5  # fell: the base tilted more than 60° …
 FALL_HEIGHT = 0.5  # … or it sank below half its starting height
 EDGE = 0.002  # m: a centre of pressure closer than this to the sole edge means tipping over it
-SETTLE = 1.0  # s simulated after the choreography ends, holding its last targets
+# s simulated after the motion, holding the last targets. A robot whose capture point has just
+# left its soles falls with time constant τ = sqrt(h/g) (0.16 s for the OP3's 0.26 m, 0.3 s for
+# human34's 0.9 m): from 1 cm outside to 60° takes about 3τ, and a soft robot creeps slower; 2 s
+# is 6τ of the tallest shipped robot.
+HOLD = 2.0
+TIP_MARGIN = 0.01  # m: capture point this far outside the soles at the end → tipping
+# … or leaning further than TIP_TILT and still going at more than TIP_RATE (a rocking motion
+# leans the OP3's base 18° at 1 rad/s and comes back: the rate alone is no fall)
+TIP_TILT = 0.52  # rad (30°)
+TIP_RATE = 0.5  # rad/s
+TIP_WINDOW = 0.05  # s over which the end rates (tilt, CoM velocity) are measured
+GRAVITY = 9.81
 
 
 class SimProbe:
@@ -35,6 +56,7 @@ class SimProbe:
         self.present: list[np.ndarray] = []
         self.active: list[list[bool]] = []
         self._idx_q = np.array([j.idx_q for j in world.joints], dtype=int)
+        self.hold = 0.0  # s of the run after the motion (recorded with it)
 
     def __call__(self, tick, q: np.ndarray, v: np.ndarray) -> None:
         motion = self.daemon.motion
@@ -56,21 +78,40 @@ class SimProbe:
         rec = self.recorder.recording()
         s = self.samples
         base = np.array([x.base_pose for x in s])
-        upright = np.array([x.upright for x in s])
+        upright = uprightness(base)
         zmp = np.array([x.zmp for x in s])
         soles = np.array([x.soles for x in s])
         slip = np.linalg.norm(soles[:, :, :2] - soles[0, :, :2], axis=2)
         margin = np.array([_margin(x, act) for x, act in zip(s, self.active, strict=True)])
-        fell = bool((upright < FALL_UPRIGHT).any() or (base[:, 2] < FALL_HEIGHT * base[0, 2]).any())
+        t = np.asarray(rec["t"], dtype=float)
+        com = self._coms()
+        capture = np.array([_capture_margin(x, act, c, v) for x, act, c, v in zip(
+            s, self.active, com, _rate(com, t), strict=True)])
+        end = _end_window(t)
+        capture_end = _capture_margin(s[-1], self.active[-1], com[-1],
+                                      (com[-1] - com[end]) / max(t[-1] - t[end], 1e-9))
+        fall = judge_fall(t, upright, base[:, 2], capture_end)
         rec.arrays.update(
             base_pose=base, upright=upright, sim_zmp=zmp, sim_zmp_margin=margin,
             sim_normal_force=np.array([x.normal_force for x in s]), foot_slip=slip,
             sim_q=np.array(self.present), sim_track_error=self._track_errors(rec),
-            fell=np.array(fell),
+            sim_com=com, sim_capture_margin=capture, fell=np.array(fall.fell),
+            fell_t=np.array(np.nan if fall.fell_t is None else fall.fell_t),
+            upright_min_t=np.array(fall.upright_min_t), tipping_end=np.array(fall.tipping_end),
+            tilt_rate_end=np.array(fall.tilt_rate_end),
+            capture_margin_end=np.array(fall.capture_margin_end),
+            hold=np.array(self.hold),
             contact_names=np.array([c.name for c in self.world.robot.contacts]),
             sim_model=np.array(self.world.source), sim_timestep=np.array(
                 self.world.model.opt.timestep))
         return rec
+
+    def _coms(self) -> np.ndarray:
+        """The simulated robot's centre of mass at every sample (its base pose and joint angles
+        through the config's model)."""
+        model = self.daemon.robot.model
+        data = model.createData()
+        return np.array([pin.centerOfMass(model, data, q).copy() for q in self.present])
 
     def _track_errors(self, rec: Recording) -> np.ndarray:
         """|r_d − r| of every choreography track measured on the simulated robot (its base pose
@@ -90,6 +131,74 @@ class SimProbe:
         return out
 
 
+@dataclass(frozen=True)
+class Fall:
+    """Whether a simulated run fell, judged over every sample."""
+
+    fell: bool
+    fell_t: float | None  # first sample past FALL_UPRIGHT / FALL_HEIGHT (the end when tipping)
+    upright_min: float
+    upright_min_t: float  # s, time of the worst uprightness
+    height_min: float  # lowest base height, as a share of the start height
+    tipping_end: bool  # still tipping at the end of the run
+    tilt_rate_end: float  # rad/s over the last TIP_WINDOW (positive: leaning further)
+    capture_margin_end: float  # m, capture point inside the soles at the end (negative: out)
+
+
+def uprightness(base_pose: np.ndarray) -> np.ndarray:
+    """Per sample, world up · the base axis that pointed up at the first sample (1: as upright
+    as it started; 0: lying; whatever the base link's own axes). `base_pose`: T×7, x y z qx qy qz
+    qw."""
+    x, y, z, w = base_pose[:, 3], base_pose[:, 4], base_pose[:, 5], base_pose[:, 6]
+    third_row = np.column_stack([2 * (x * z - w * y), 2 * (y * z + w * x),
+                                 1 - 2 * (x * x + y * y)])  # R[2, :]: world z in base axes
+    axis = third_row[0] / np.linalg.norm(third_row[0])
+    return third_row @ axis
+
+
+def _end_window(t: np.ndarray) -> int:
+    """Index of the sample TIP_WINDOW before the last (at least one sample back)."""
+    if len(t) < 2:
+        return 0
+    k = int(np.searchsorted(t, t[-1] - TIP_WINDOW, side="right")) - 1
+    return int(np.clip(k, 0, len(t) - 2))
+
+
+def judge_fall(t: np.ndarray, upright: np.ndarray, height: np.ndarray,
+               capture_margin_end: float) -> Fall:
+    """Fell: at any sample the base tilted past FALL_UPRIGHT or sank below FALL_HEIGHT of its
+    start height, or at the end it was still tipping (its capture point more than TIP_MARGIN
+    outside the soles, or tilted past TIP_TILT and leaning further faster than TIP_RATE)."""
+    worst = int(np.argmin(upright))
+    down = (upright < FALL_UPRIGHT) | (height < FALL_HEIGHT * height[0])
+    tilt = np.arccos(np.clip(upright, -1.0, 1.0))
+    end = _end_window(t)
+    rate = float((tilt[-1] - tilt[end]) / max(t[-1] - t[end], 1e-9)) if len(t) > 1 else 0.0
+    tipping = bool(capture_margin_end < -TIP_MARGIN or (tilt[-1] > TIP_TILT and rate > TIP_RATE))
+    fell_t = float(t[int(np.argmax(down))]) if down.any() else (float(t[-1]) if tipping
+                                                                 else None)
+    return Fall(bool(down.any() or tipping), fell_t, float(upright[worst]), float(t[worst]),
+                float(np.min(height) / height[0]) if height[0] > 0 else 1.0, tipping, rate,
+                capture_margin_end)
+
+
+def _rate(x: np.ndarray, t: np.ndarray) -> np.ndarray:
+    return np.gradient(x, t, axis=0) if len(t) > 1 else np.zeros_like(x)
+
+
+def _capture_margin(sample: SimSample, active: list[bool], com: np.ndarray,
+                    com_velocity: np.ndarray) -> float:
+    """Distance of the capture point c + ċ/ω (ω = sqrt(g / c_z)) inside the hull of the active
+    soles' simulated corners (negative: outside)."""
+    pts = [c for c, a in zip(sample.corners, active, strict=True) if a]
+    ground = min(float(np.min(p[:, 2])) for p in pts) if pts else 0.0
+    height = float(com[2]) - ground
+    if not pts or not height > 1e-3 or not np.all(np.isfinite(com_velocity)):
+        return float("nan")
+    point = com[:2] + com_velocity[:2] / np.sqrt(GRAVITY / height)
+    return signed_margin(convex_hull(np.vstack(pts)[:, :2]), point)
+
+
 def _margin(sample: SimSample, active: list[bool]) -> float:
     """Distance of the simulated ZMP inside the hull of the active soles' simulated corners."""
     pts = [c for c, a in zip(sample.corners, active, strict=True) if a]
@@ -100,17 +209,21 @@ def _margin(sample: SimSample, active: list[bool]) -> float:
 
 def simulate(robot: Robot, choreography: Choreography, *, consistency: bool = True,
              rate_hz: float | None = None, duration: float | None = None,
-             mjcf: str | None = None) -> Recording:
+             mjcf: str | None = None, hold: float = HOLD) -> Recording:
     """Run `choreography` on the simulated `robot` through the daemon loop; the recording covers
-    the motion (from the first solver tick to `duration`, default the choreography plus
-    SETTLE s)."""
+    the motion (from the first solver tick: `duration` s, default the choreography's) and `hold`
+    s more (the choreography's last targets held; a shorter `duration` goes on moving)."""
+    if not 0 <= hold <= LIMITS.sim_hold_seconds:
+        raise UserError(f"hold: out of range (got {hold:g} s, expected 0 to "
+                        f"{LIMITS.sim_hold_seconds:g} s: limits.sim_hold_seconds)")
     clock = VirtualClock()
     world = SimWorld(robot, mjcf)
     bus = SimBus(robot, clock, world)
-    total = duration if duration is not None else choreography.duration + SETTLE
+    total = (duration if duration is not None else choreography.duration) + hold
     daemon = Daemon(robot, bus, choreography, rate_hz, total, clock=clock,
                     consistency=consistency)
     probe = SimProbe(daemon, world)
+    probe.hold = hold
     daemon.tick_observers.append(probe)
     if daemon.run() != 0:
         raise UserError(f"the daemon could not run on the simulated {robot.name}")
@@ -124,8 +237,16 @@ def summary(rec: Recording) -> dict:
     names = list(rec["track_names"])
     contacts = set(rec["contact_names"].tolist())
     tracks = [i for i, n in enumerate(names) if n not in contacts and n != "posture"]
+    fell_t = float(rec["fell_t"])
     return {
         "upright_min": round(float(rec["upright"].min()), 4),
+        "upright_min_t": round(float(rec["upright_min_t"]), 3),
+        "fell_t": None if not np.isfinite(fell_t) else round(fell_t, 3),
+        "tipping_end": bool(rec["tipping_end"]),
+        "tilt_rate_end": round(float(rec["tilt_rate_end"]), 3),
+        "capture_margin_end_mm": (round(1e3 * float(rec["capture_margin_end"]), 1)
+                                  if np.isfinite(rec["capture_margin_end"]) else None),
+        "hold_s": float(rec["hold"]),
         "slip_max_mm": round(1e3 * float(rec["foot_slip"].max()), 2),
         "sim_zmp_inside": round(float((margin[ok] >= EDGE).mean()) if ok.any() else 0.0, 4),
         "planned_zmp_inside": round(float((rec["zmp_margin"] >= 0).mean()), 4),

@@ -25,6 +25,20 @@ OP3_URDF = SHARED / "robots" / "robotis_op3" / "urdf" / "robotis_op3.urdf"
 OP3_MJCF = SHARED / "robots" / "robotis_op3" / "mjcf" / "scene.xml"
 POPPY_URDF = SHARED / "robots" / "poppy_humanoid" / "urdf" / "poppy_humanoid.urdf"
 
+# The robot each shipped choreography is for, by its file name's prefix.
+CHOREOGRAPHY_ROBOTS = {"op3": "op3.yaml", "human34": "human34.yaml",
+                       "poppy": "poppy_humanoid.yaml"}
+
+
+def config_for(choreography: Path) -> Path:
+    """The shipped config a shipped (or stress) choreography is written for."""
+    stem = Path(choreography).stem
+    for prefix, config in CHOREOGRAPHY_ROBOTS.items():
+        if stem.startswith(prefix):
+            return CONFIGS / config
+    raise KeyError(f"no shipped robot for the choreography {stem!r}")
+
+
 # A small floating robot: a body on two one-joint legs with rectangular feet.
 MINI = {
     "name": "mini",

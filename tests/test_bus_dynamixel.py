@@ -109,7 +109,7 @@ def test_fast_sync_read_with_one_silent_servo_keeps_the_other_19(op3):
 
 
 def test_ping_names_missing_and_wrong_servos(op3, tmp_path):
-    from robotd.bus.servo_model import servo_models
+    from robotd.servos.model import servo_models
 
     models = {j.id: j.servo for j in op3.joints}
     models[4] = servo_models()["XL430-W250"]
@@ -291,3 +291,29 @@ def test_missing_port_is_one_clear_line(op3):
         bus.open()
     assert info.value.lines == ["cannot open /dev/ttyUSB_nope: no such device "
                                 "(is the USB adapter plugged in?)"]
+
+
+def test_xl320_is_configured_by_its_own_table(tmp_path):
+    """The XL-320 speaks Protocol 2.0 with a small 1.0-style table: its range goes to CW/CCW
+    Angle Limit and joint mode to Control Mode 2, never to the X series' addresses it does not
+    have (which would land on other items), and it is read one servo at a time."""
+    cfg = one_link_arm(tmp_path / "xl.yaml", "{id: 4, servo: XL-320, range: [-1.0, 1.2]}",
+                       extra="bus: {protocol: 2.0, baudrate: 1000000}")
+    robot = load_robot(cfg)
+    m = robot.joints[0].servo
+    mock = MockBus.from_table({4: m}, baudrate=1_000_000)
+    mock.servos[4].set("operating_mode", 1)  # wheel mode, as a user may have left it
+    bus = DynamixelBus(robot.joints, MockPort(mock, clock=SteppingClock()), 1_000_000,
+                       protocol=2.0)
+    bus.open()
+    assert bus.ping_all() == {4: m.model_number}
+    bus.configure()
+    s = mock.servos[4]
+    lo, hi = sorted(int(m.rad_to_ticks(x)) for x in (-1.0, 1.2))
+    assert (s.get("cw_angle_limit"), s.get("ccw_angle_limit")) == (lo, hi)
+    assert s.get("operating_mode") == m.position_mode == 2
+    assert not m.has("min_position_limit")
+    bus.write_goals(np.array([0.3]))
+    assert s.get("goal_position") == m.rad_to_ticks(0.3)
+    present = bus.read_present()
+    assert present.method == "per_servo" and present.complete

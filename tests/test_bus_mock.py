@@ -13,10 +13,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from robotd.bus.mock import Faults, MockBus, MockPort, SteppingClock, codec
+from robotd.bus.mock import Faults, MockBus, MockPort, SteppingClock, Window, codec
 from robotd.bus.mock.bus import Reply, wire_schedule
 from robotd.bus.mock.pty import PtyServer
-from robotd.bus.servo_model import servo_models
+from robotd.servos.model import servo_models
 
 XM = servo_models()["XM430-W350"]
 OK = sdk.COMM_SUCCESS
@@ -373,3 +373,46 @@ def test_protocol_1_servos():
     assert group.txPacket() == OK
     assert [bus.servos[i].get("goal_position") for i in (1, 2)] == [0x220, 0x240]
     assert ph.write2ByteTxRx(port, 1, 30, 1500)[1] & 0x02  # out of 0–1023: angle limit error
+
+
+def test_clear_port_keeps_a_reply_still_on_its_way():
+    """As reset_input_buffer: bytes that have arrived are dropped, a late reply still on the
+    line arrives afterwards (so a late ping reply can meet the next exchange, as on a real
+    adapter)."""
+    bus = MockBus.from_table({1: XM}, baudrate=1_000_000, clock=SetClock(),
+                             faults=Faults(late_ping={1: (0.01, 1)}))
+    clock = SteppingClock()
+    port = MockPort(bus, clock=clock)
+    port.setBaudRate(1_000_000)
+    ph = sdk.PacketHandler(2.0)
+    assert ph.ping(port, 1)[1] == sdk.COMM_RX_TIMEOUT  # its reply comes 10 ms late
+    port.clearPort()
+    clock.t += 0.02
+    assert port.getBytesAvailable() == 14  # the late ping status arrived after all
+    port.clearPort()
+    assert port.getBytesAvailable() == 0
+    assert ph.ping(port, 1)[:2] == (1020, OK)  # only the first ping was late
+
+
+def test_short_reads_only_before_the_first_torque_on():
+    bus = MockBus.from_table({1: XM}, baudrate=1_000_000, clock=SetClock(),
+                             faults=Faults(short_reads=0.999))
+    port = MockPort(bus, clock=SteppingClock())
+    port.setBaudRate(1_000_000)
+    ph = sdk.PacketHandler(2.0)
+    assert ph.read4ByteTxRx(port, 1, PRESENT)[1] != OK  # cut short
+    bus.faults.short_reads = 0.0
+    assert ph.write1ByteTxRx(port, 1, TORQUE, 1)[0] == OK
+    bus.faults.short_reads = 0.999
+    assert ph.read4ByteTxRx(port, 1, PRESENT)[1] == OK  # torque is on: whole replies
+
+
+def test_protocol_1_bulk_read_chain_ends_at_a_silent_servo():
+    mx = servo_models()["MX-28(1.0)"]
+    bus = MockBus.from_table({i: mx for i in (1, 2, 3)}, baudrate=1_000_000, clock=SetClock(),
+                             faults=Faults(silent={2: [Window(0.0)]}))
+    param = [2, 1, 36, 2, 2, 36, 2, 3, 36]  # (length, id, address) per servo
+    body = bytes([0xFE, len(param) + 3, 0x92, 0x00, *param])
+    packet = codec.HEADER1 + body + bytes([codec.checksum1(body)])
+    replies = bus.feed(packet)
+    assert [r.data[2] for r in replies] == [1]  # 2 is silent, so 3 (after it) never answers

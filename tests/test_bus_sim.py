@@ -162,7 +162,7 @@ def test_short_simulation_stays_upright(op3, mjcf):
     """A few seconds of op3_reach through the daemon loop in physics: upright, feet still, the
     hand where it was sent, nothing non-finite, and the recording complete."""
     rec = simulate(op3, load_choreography(CHOREO / "op3_reach.yaml", op3), duration=2.0,
-                   mjcf=mjcf)
+                   mjcf=mjcf, hold=0.0)
     s = summary(rec)
     assert not s["fell"] and s["upright_min"] > 0.98 and s["slip_max_mm"] < 1.0
     assert s["final_error_mm"]["right_hand"] < 10
@@ -177,7 +177,7 @@ def test_short_simulation_stays_upright(op3, mjcf):
 def test_simulate_command_end_to_end(tmp_path):
     out = tmp_path / "sim.npz"
     r = run_robotd("simulate", CONFIGS / "op3.yaml", CHOREO / "op3_squat.yaml", "-o", out,
-                   "--duration", "1.5", "--json", timeout=120)
+                   "--duration", "1.5", "--hold", "0", "--json", timeout=120)
     assert r.returncode == 0, r.stderr
     s = json.loads(r.stdout)
     assert not s["fell"] and s["upright_min"] > 0.98 and s["ticks"] == 300
@@ -222,7 +222,7 @@ def test_sim_bus_speed_limit_paces_the_goals(op3):
     the head the goal handed to the physics moves at the limit, and the joint follows it at
     about that speed (a position servo catching up with a ramp overshoots it by ~20 %), where
     without the limit it is far quicker."""
-    from robotd.daemon.clock import VirtualClock
+    from robotd.clock import VirtualClock
 
     def peak(limit):
         clock = VirtualClock()

@@ -92,6 +92,17 @@ def test_posture_joints_and_ranges(tmp_path, op3):
     one(problems(tmp_path, op3, data), "tracks.p.keyframes[1][1]", "same joints")
 
 
+def test_integers_too_wide_are_one_line_not_a_traceback(tmp_path, op3):
+    """A keyframe value or posture angle of 10**30 (an integer wider than numpy's int64) is
+    refused in one line (it raised TypeError inside numpy.isfinite before)."""
+    huge = 10 ** 30
+    one(problems(tmp_path, op3, reach(keyframes=[[0, [0, 0, 0]], [1, [huge, 0, 0]]])),
+        "tracks.hand.keyframes[1][1]", "finite numbers")
+    data = {"tracks": {"p": {"kind": "posture", "priority": "posture", "values": "absolute",
+                             "keyframes": [[0, {"l_knee": 0.5}], [1, {"l_knee": huge}]]}}}
+    one(problems(tmp_path, op3, data), "tracks.p.keyframes[1][1].l_knee", "outside the joint")
+
+
 def test_contact_schedule_names_contacts(tmp_path, op3):
     data = reach()
     data["contacts"] = [{"t": 0.5, "contact": "l_hand", "active": False}]
@@ -151,3 +162,56 @@ def test_generate_user_errors_are_one_line(tmp_path):
     assert res.returncode == 2 and res.stderr.strip() == "missing.yaml: file not found"
     res = run_robotd("plot", tmp_path / "none.npz", "-o", tmp_path)
     assert res.returncode == 2 and "file not found" in res.stderr
+
+
+# --- "did you mean": every site where a choreography names something -------------------------
+
+def said(lines, path):
+    """The single line, checked to name `path`, without its FILE:LINE: prefix."""
+    one(lines, path)
+    return lines[0].split(": ", 1)[1]
+
+
+def test_did_you_mean_a_track_frame(tmp_path, op3):
+    assert said(problems(tmp_path, op3, reach(target="r_hnd")), "tracks.hand.target") == (
+        "tracks.hand.target: no such frame (got 'r_hnd', expected a link or a frame defined in "
+        "the robot config; did you mean 'r_hand'?)")
+
+
+def test_did_you_mean_a_posture_joint(tmp_path, op3):
+    data = {"tracks": {"p": {"kind": "posture", "priority": "posture",
+                             "keyframes": [[0, {"l_kne": 0.1}], [1, {"l_kne": 0.2}]]}}}
+    lines = problems(tmp_path, op3, data)
+    assert len(lines) == 2 and all("did you mean 'l_knee'?" in x for x in lines), lines
+    assert lines[0].split(": ", 1)[1] == (
+        "tracks.p.keyframes[0][1].l_kne: not an actuated joint (got 'l_kne', expected a joint of "
+        "the robot; did you mean 'l_knee'?)")
+
+
+def test_did_you_mean_a_contact(tmp_path, op3):
+    data = reach()
+    data["contacts"] = [{"t": 0.5, "contact": "l_fot", "active": False}]
+    assert said(problems(tmp_path, op3, data), "contacts[0].contact") == (
+        "contacts[0].contact: no such contact in the robot config (got 'l_fot', expected one of "
+        "l_foot, r_foot; did you mean 'l_foot'?)")
+
+
+@pytest.mark.parametrize("key,bad,meant", [("kind", "positon", "position"),
+                                           ("priority", "hihg", "high"),
+                                           ("interpolation", "quintc", "quintic"),
+                                           ("values", "absolut", "absolute")])
+def test_did_you_mean_an_enumerated_value(tmp_path, op3, key, bad, meant):
+    line = said(problems(tmp_path, op3, reach(**{key: bad})), f"tracks.hand.{key}")
+    assert line.startswith(f"tracks.hand.{key}: not an allowed value (got {bad!r}, expected one "
+                           "of "), line
+    assert line.endswith(f"; did you mean {meant!r}?)"), line
+
+
+def test_a_file_read_for_a_client_is_not_echoed_by_the_suggestion(tmp_path, op3):
+    """echo=False (socket `load`): the suggestion names the robot's frame, never the file's
+    text."""
+    path = write_yaml(tmp_path / "dance.yaml", reach(target="r_hnd"))
+    with pytest.raises(ConfigError) as info:
+        load_choreography(path, op3, echo=False)
+    (line,) = info.value.lines
+    assert "r_hnd" not in line and line.endswith("; did you mean 'r_hand'?)"), line

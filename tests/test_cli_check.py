@@ -31,7 +31,9 @@ def test_check_human34_text():
     assert out.returncode == 0, out.stderr
     assert "human34" in out.stdout and "nq 35  nv 34" in out.stdout
     assert "73.000 kg" in out.stdout and "support polygon" in out.stdout
-    assert out.stdout.count("XM430-W350") == 28
+    servo_rows = [line for line in out.stdout.splitlines()
+                  if re.match(r"^\s+\d+\s+\S+\s+XM430-W350\s", line)]
+    assert len(servo_rows) == 28
 
 
 def test_check_human34_json_nv():

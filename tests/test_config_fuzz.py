@@ -20,6 +20,7 @@ from tests.conftest import CONFIGS, MINI
 
 SUPPRESS = [HealthCheck.function_scoped_fixture]
 LINE = re.compile(r"^[^:\n]+:\d+: .+: .+$")
+MORE = re.compile(r"^[^:\n]+: \d+ more problems not shown \(limits\.problems_shown = \d+\)$")
 OP3 = yaml.safe_load((CONFIGS / "op3.yaml").read_text())
 
 CHOREOGRAPHIES = {p.stem: yaml.safe_load(p.read_text())
@@ -110,7 +111,11 @@ def _load(tmp_path, data):
         load_robot(path)
     except ConfigError as exc:
         assert exc.lines
-        for line in exc.lines:
+        lines = exc.lines
+        if MORE.match(lines[-1]):  # past limits.problems_shown: one closing line says how many
+            lines = lines[:-1]
+            assert len(lines) == LIMITS.problems_shown
+        for line in lines:
             assert LINE.match(line) and "\n" not in line, line
 
 

@@ -325,3 +325,92 @@ def test_sim_actuator_figures_are_bounded(tmp_path, mini):
     only(problems(tmp_path, mini), "sim.actuator.kp", "-5")
     mini["sim"] = {"timestep": 0.5}
     only(problems(tmp_path, mini), "sim.timestep", "0.5")
+
+
+# --- "did you mean": every site where the config names something ------------------------------
+
+def said(lines: list[str], path: str) -> str:
+    """The single line, checked to name `path`, without its FILE:LINE: prefix."""
+    assert len(lines) == 1, lines
+    m = LINE.match(lines[0])
+    assert m and m["path"] == path, lines[0]
+    return f"{m['path']}: {m['msg']}"
+
+
+def test_did_you_mean_a_model_joint_under_joints(tmp_path, mini):
+    mini["joints"]["l_hp"] = mini["joints"].pop("l_hip")
+    lines = problems(tmp_path, mini)
+    assert len(lines) == 2, lines  # and the model's l_hip has no servo
+    assert lines[0].split(": ", 1)[1] == (
+        "joints.l_hp: no such joint in the model (got 'l_hp', expected one of l_hip, r_hip; did "
+        "you mean 'l_hip'?)")
+
+
+def test_did_you_mean_a_model_joint_under_passive(tmp_path, mini):
+    del mini["joints"]["r_hip"]
+    mini["passive"] = ["r_hp"]
+    lines = problems(tmp_path, mini)
+    assert lines[0].split(": ", 1)[1] == (
+        "passive[0]: no such joint in the model (got 'r_hp', expected one of l_hip, r_hip; did "
+        "you mean 'r_hip'?)")
+
+
+def test_did_you_mean_a_joint_in_nominal_posture(tmp_path, mini):
+    mini["control"]["nominal_posture"] = {"r_hp": 0.1}
+    assert said(problems(tmp_path, mini), "control.nominal_posture.r_hp") == (
+        "control.nominal_posture.r_hp: not an actuated joint (got 'r_hp', expected a name under "
+        "`joints` (l_hip, r_hip); did you mean 'r_hip'?)")
+
+
+def test_did_you_mean_a_joint_in_rest_posture(tmp_path, mini):
+    mini["control"]["stop"] = {"rest_posture": {"l_hipp": 0.1}}
+    assert said(problems(tmp_path, mini), "control.stop.rest_posture.l_hipp") == (
+        "control.stop.rest_posture.l_hipp: not an actuated joint (got 'l_hipp', expected a name "
+        "under `joints` (l_hip, r_hip); did you mean 'l_hip'?)")
+
+
+def test_did_you_mean_a_joint_in_sim_joints_whatever_its_case(tmp_path, mini):
+    mini["sim"] = {"joints": {"L_HIP": {"kp": 5.0}}}
+    assert said(problems(tmp_path, mini), "sim.joints.L_HIP") == (
+        "sim.joints.L_HIP: not a configured joint (got 'L_HIP', expected a joint under `joints` "
+        "(l_hip, r_hip); did you mean 'l_hip'?)")
+
+
+def test_did_you_mean_a_link_for_a_frame_parent(tmp_path, mini):
+    mini["frames"]["l_sole"]["parent"] = "l_lg"
+    assert said(problems(tmp_path, mini), "frames.l_sole.parent") == (
+        "frames.l_sole.parent: no such link in the model (got 'l_lg', expected a link name "
+        "(body, l_leg, r_leg); did you mean 'l_leg'?)")
+
+
+def test_did_you_mean_a_frame_for_a_contact(tmp_path, mini):
+    mini["contacts"]["l_foot"]["frame"] = "l_sol"
+    assert said(problems(tmp_path, mini), "contacts.l_foot.frame") == (
+        "contacts.l_foot.frame: no such frame (got 'l_sol', expected a link or a frame defined "
+        "under `frames` (body, l_leg, r_leg, l_sole, r_sole); did you mean 'l_sole'?)")
+
+
+def test_did_you_mean_a_servo_model(tmp_path, mini):
+    mini["joints"]["l_hip"]["servo"] = "XM430-W35"
+    line = said(problems(tmp_path, mini), "joints.l_hip.servo")
+    assert line.startswith("joints.l_hip.servo: unknown servo model (got 'XM430-W35', expected "
+                           "one of AX-12A, ") and line.endswith("; did you mean 'XM430-W350'?)")
+
+
+def test_did_you_mean_an_enumerated_value(tmp_path, mini):
+    mini["control"]["stop"] = {"action": "hol"}
+    assert said(problems(tmp_path, mini), "control.stop.action") == (
+        "control.stop.action: not an allowed value (got 'hol', expected one of 'rest', 'hold'; "
+        "did you mean 'hold'?)")
+
+
+def test_nothing_close_is_not_suggested(tmp_path, mini):
+    mini["control"]["nominal_posture"] = {"elbow": 0.1}
+    line = said(problems(tmp_path, mini), "control.nominal_posture.elbow")
+    assert "did you mean" not in line and line.endswith("(l_hip, r_hip))")
+
+
+def test_a_broken_frame_gives_no_second_line_at_its_contact(tmp_path, mini):
+    mini["frames"]["l_sole"]["parent"] = "l_lg"
+    lines = problems(tmp_path, mini)
+    assert len(lines) == 1 and "frames.l_sole.parent" in lines[0], lines

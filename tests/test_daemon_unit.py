@@ -15,8 +15,8 @@ import pytest
 from robotd.bus.dynamixel import DynamixelBus
 from robotd.bus.mock import MockBus, MockPort, SteppingClock
 from robotd.choreography import Choreography, load_choreography
+from robotd.clock import VirtualClock
 from robotd.daemon import Daemon
-from robotd.daemon.clock import VirtualClock
 from robotd.daemon.notify import Notifier
 from robotd.model import load_robot
 from robotd.model.robot import Robot
@@ -130,8 +130,8 @@ def test_non_finite_solver_result_holds_the_last_goals_and_faults(running):
     robot, mock, daemon, rig = running
     real_step = daemon.motion.step
 
-    def broken():
-        tick = real_step()
+    def broken(dt=None):
+        tick = real_step(dt)
         tick.solution.a[:] = np.nan
         return tick
 
@@ -151,7 +151,7 @@ def test_non_finite_solver_result_holds_the_last_goals_and_faults(running):
 def test_solver_exception_faults_instead_of_killing_the_loop(running):
     _, _, daemon, rig = running
 
-    def boom():
+    def boom(dt=None):
         raise np.linalg.LinAlgError("SVD did not converge")
 
     daemon.motion.step = boom
@@ -194,3 +194,129 @@ def test_pause_hold_resume_and_live_target(running):
     bad = rig.ask("target", track="right_hand", value=[float("nan"), 0, 0])
     assert bad["ok"] is False
     assert rig.ask("resume")["state"] == "running"
+
+
+def test_overruns_never_slow_the_choreography(running):
+    """Ticks that overrun (here: a tick observer that takes 2.4 periods of daemon time every
+    tenth tick) are skipped, and the tick after them steps the motion by their time too: the
+    choreography's clock keeps the daemon's, within one period. A stall beyond
+    `LIMITS.catch_up_seconds` loses only its excess, counted in the stats."""
+    from robotd.limits import LIMITS
+
+    _, _, daemon, rig = running
+    count = [0]
+
+    def slow(*_):
+        count[0] += 1
+        if count[0] % 10 == 0:
+            rig.clock.t += 2.4 * daemon.period
+
+    daemon.tick_observers.append(slow)
+    t0, m0, over0 = rig.clock.now(), daemon.motion.t, daemon.stats.overruns
+    rig.run_for(2.0)
+    elapsed, advanced = rig.clock.now() - t0, daemon.motion.t - m0
+    assert daemon.stats.overruns - over0 >= 40  # ~32 stalls of 2–3 skipped ticks each
+    assert abs(advanced - elapsed) <= daemon.period + 1e-9, (advanced, elapsed)
+    assert daemon.stats.lost_seconds == 0.0
+    assert daemon.state == "running", daemon.reason
+    daemon.tick_observers.remove(slow)
+    stall = 1.6 * LIMITS.catch_up_seconds  # within the servos' reply window (else a fault)
+    stalled = [False]
+
+    def once(*_):
+        if not stalled[0]:
+            stalled[0] = True
+            rig.clock.t += stall
+
+    daemon.tick_observers.append(once)
+    t0, m0 = rig.clock.now(), daemon.motion.t
+    rig.run_for(0.5)
+    elapsed, advanced = rig.clock.now() - t0, daemon.motion.t - m0
+    lost = daemon.stats.lost_seconds
+    assert lost == pytest.approx(stall + daemon.period - LIMITS.catch_up_seconds,
+                                 abs=daemon.period)
+    assert daemon.state == "running", daemon.reason
+    assert abs(advanced - (elapsed - lost)) <= daemon.period + 1e-9, (advanced, elapsed, lost)
+
+
+def test_the_choreography_end_is_logged_with_its_clock_time(running, caplog):
+    """When the choreography reaches its end the daemon logs its length in choreography time
+    and in clock time (what a user compares: "8 s of motion took 8 s"), with overruns in
+    between: the two agree to a tick."""
+    import re
+
+    _, _, daemon, rig = running
+    count = [0]
+
+    def slow(*_):
+        count[0] += 1
+        if count[0] % 7 == 0:
+            rig.clock.t += 1.5 * daemon.period
+
+    daemon.tick_observers.append(slow)
+    caplog.set_level("INFO", logger="robotd.daemon")
+    end = daemon.motion.choreography.duration
+    while daemon.motion.t < end:
+        rig.run_for(0.25)
+    line = next(r.getMessage() for r in caplog.records if "s of choreography in" in r.getMessage())
+    motion_s, clock_s, ticks = re.search(r"([\d.]+) s of choreography in ([\d.]+) s of clock "
+                                         r"time, (\d+) ticks", line).groups()
+    assert float(motion_s) == pytest.approx(end, abs=daemon.period)
+    assert float(clock_s) == pytest.approx(float(motion_s), abs=daemon.period + 1e-3)
+    assert int(ticks) < round(end / daemon.period)  # overruns skipped ticks; the time did not
+
+
+def test_teach_frees_a_limb_its_goals_follow_and_it_comes_back_without_a_jump(running):
+    """`teach r_sho_pitch`: torque off on the right arm (the shoulder and every joint it
+    carries), the others keep theirs; a person moves the elbow (here: the mock's shaft) and its
+    goal follows the present angle; `teach --end` turns the torque back on where the arm was
+    left, paused there: the goal stays at the taught angle, the motion continues from it. A leg
+    the robot stands on, an unknown joint and teaching twice are refused in one line."""
+    robot, mock, daemon, rig = running
+    by_name = {j.name: j for j in robot.joints}
+    refused = rig.ask("teach", joints=["l_knee"])
+    assert not refused["ok"] and "carries the active contact" in refused["error"]
+    refused = rig.ask("teach", joints=["r_elbow"])
+    assert not refused["ok"] and "did you mean 'r_el'" in refused["error"]
+    reply = rig.ask("teach", joints=["r_sho_pitch"])
+    assert reply["ok"] and set(reply["joints"]) == {"r_sho_pitch", "r_sho_roll", "r_el"}
+    assert daemon.state == "teaching"
+    arm = {by_name[n].id for n in reply["joints"]}
+    rig.run_for(0.05)
+    assert all(not mock.servos[i].torque for i in arm)
+    assert all(mock.servos[j.id].torque for j in robot.joints if j.id not in arm)
+    assert not rig.ask("teach", joints=["l_el"])["ok"]  # already teaching
+    el = by_name["r_el"]
+    taught = 1.2  # rad, inside r_el's range [-0.6, 1.6]
+    mock.servos[el.id].position = float(el.servo.rad_to_ticks(taught, el.direction, el.offset))
+    mock.servos[el.id].sync_present()  # a hand turned the shaft: the encoder reads it
+    rig.run_for(0.2)
+    goal = mock.servos[el.id].get("goal_position")
+    assert abs(goal - mock.servos[el.id].position) <= 2  # the goal follows the present angle
+    end = rig.ask("teach", end=True)
+    assert end["ok"] and end["state"] == "paused" and daemon.state == "paused"
+    rig.run_for(0.3)
+    assert all(mock.servos[i].torque for i in arm)
+    k = [j.name for j in daemon.joints].index("r_el")
+    assert abs(daemon.motion.q[daemon.idx_q[k]] - taught) < 0.02  # the motion took the pose
+    assert abs(el.servo.ticks_to_rad(mock.servos[el.id].get("goal_position"), el.direction,
+                                     el.offset) - taught) < 0.05  # and the goal never jumped back
+    assert not rig.ask("teach", end=True)["ok"]  # not teaching any more
+
+
+def test_a_bounded_run_faulted_ends_at_its_duration_with_status_5(running):
+    """`robotd run --duration S` that faults (here: torque off by command) does not wait for a
+    `resume` for ever (issue 14 saw one sit 11 min): once S seconds have passed since the motion
+    began it stops, torque as configured, and exits with EXIT_FAULTED."""
+    from robotd.daemon.loop import EXIT_FAULTED
+
+    _, mock, daemon, rig = running
+    daemon.duration = rig.clock.now() - daemon._started_at + 0.3
+    assert rig.ask("torque", on=False)["ok"] and daemon.state == "faulted"
+    rig.run_for(0.2)
+    assert daemon.state == "faulted"  # not yet
+    with pytest.raises(RuntimeError, match="the loop ended"):
+        rig.run_for(0.3)  # it stops (from a fault: no ramp) and the loop ends
+    assert daemon.state == "stopped" and daemon._ended_faulted
+    assert rig.stop() == EXIT_FAULTED
+    assert all(not s.torque for s in mock.servos.values())

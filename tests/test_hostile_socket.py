@@ -29,7 +29,7 @@ import numpy as np
 import pytest
 
 from robotd import robotctl
-from robotd.daemon.clock import Clock
+from robotd.clock import Clock
 from robotd.daemon.server import ControlServer
 from robotd.daemon.stats import LoopStats
 from robotd.daemon.status import format_status

@@ -22,8 +22,7 @@ from robotd.limits import LIMITS
 from robotd.model import load_robot
 from robotd.motion import Motion, TargetChange
 from robotd.solver import SolverParams, Trajectory
-from robotd.solver.solve import joint_box
-from tests.conftest import CONFIGS, ROOT
+from tests.conftest import CONFIGS, ROOT, config_for
 
 SHIPPED = sorted((CONFIGS / "choreography").glob("*.yaml"))
 STRESS = sorted((ROOT / "tests" / "data" / "stress").glob("*.yaml"))
@@ -32,11 +31,16 @@ STRESS = sorted((ROOT / "tests" / "data" / "stress").glob("*.yaml"))
 @pytest.fixture(scope="module")
 def robots():
     return {"op3": load_robot(CONFIGS / "op3.yaml"),
-            "human34": load_robot(CONFIGS / "human34.yaml")}
+            "human34": load_robot(CONFIGS / "human34.yaml"),
+            "poppy": load_robot(CONFIGS / "poppy_humanoid.yaml")}
+
+
+_ROBOT_KEYS = {"op3.yaml": "op3", "human34.yaml": "human34", "poppy_humanoid.yaml": "poppy"}
 
 
 def _robot_of(path: Path) -> str:
-    return "op3" if path.name.startswith("op3_") else "human34"
+    """The `robots` key of the shipped robot a choreography is written for."""
+    return _ROBOT_KEYS[config_for(path).name]
 
 
 def test_the_stress_set_covers_both_robots_and_every_kind():
@@ -65,7 +69,7 @@ def test_every_tick_has_the_zmp_inside_and_finite_output(robots, path):
 def _check_warm_start(motion: Motion, params: SolverParams, q, v, sol) -> int:
     """Every joint-range row the Solution hands the next tick (`Solution.active`) is one its
     own θ̈ meets: the joint held at that bound of this tick's box. Returns the rows checked."""
-    lo, hi, _ = joint_box(motion.ws, q, v, params)
+    lo, hi, _ = motion.ws.joint_range.box(q, v, params)
     for j, side in sol.active:
         bound = hi[j] if side > 0 else lo[j]
         assert abs(sol.a[motion.ws.idx_v[j]] - bound) < 1e-6, motion.ws.names[j]

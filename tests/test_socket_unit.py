@@ -25,7 +25,7 @@ def test_registry_and_the_loops_handlers_match_both_ways():
     handlers = {name for name in dir(Daemon) if name.startswith("_cmd_")}
     registered = {c.method for c in COMMANDS if c.method is not None}
     assert registered == handlers
-    assert [c.name for c in COMMANDS if c.method is None] == ["status"]  # the server's own
+    assert [c.name for c in COMMANDS if c.method is None] == ["status", "subscribe"]  # the server's
     for c in COMMANDS:
         if c.method is None:
             continue

@@ -3,6 +3,7 @@ recomputed independently, feet drift, hand errors, ranges, the value of the corr
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 
 import numpy as np
@@ -11,14 +12,20 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from robotd.checks import CHECKS, VALIDITY, Check
 from robotd.choreography import Choreography, load_choreography
 from robotd.generate import generate
 from robotd.geometry import convex_hull
 from robotd.model import load_robot
 from robotd.model.robot import sole_corners
 from robotd.motion import Motion
-from robotd.solver import SolverParams, State, Trajectory, integrate, solve
+from robotd.plot import failed_counts
+from robotd.recording import Recorder
+from robotd.solver import SolverParams, State, Trajectory, Workspace, integrate, solve
+from robotd.solver.active_set import ActiveSet
 from robotd.solver.consistency import signed_margin
+from robotd.solver.levels import levels_one_by_one, stacked_levels
+from robotd.solver.limits import JointBox
 from robotd.solver.tracks import ComTrack, FramePositionTrack, Gains
 from tests.conftest import CONFIGS
 
@@ -217,7 +224,7 @@ def test_solve_is_a_pure_function(robots):
     assert np.array_equal(first, again)
 
 
-_solve_mod = importlib.import_module("robotd.solver.solve")
+_tick_mod = importlib.import_module("robotd.solver.tick")
 
 
 @pytest.mark.parametrize("robot,choreo", [("human34", "human34_reach"), ("op3", "op3_reach"),
@@ -233,28 +240,27 @@ def test_stacked_levels_equal_the_levels_one_by_one(robots, robot, choreo):
     for i in range(300):
         q, v, t = motion.q, motion.v, motion.t
         kin = ws.kin.update(q, v)
-        rows = _solve_mod._rows(ws, kin, t, motion.tracks, contacts, {})
-        _, _, scale = _solve_mod.joint_box(ws, q, v, params)
+        stack = ws.stack(contacts, motion.tracks)
+        jac, rhs, _ = stack.assemble(kin, t, v)
+        rows = stack.split(jac.copy(), rhs.copy())
+        scale = ws.joint_range.box(q, v, params).scale
         start = -params.nullspace_damping * scale * scale * v
         elbows = [j for j, n in enumerate(ws.names) if n.endswith(("_el", "_elbow"))]
         limits = {j: 0.5 for j in elbows} if i % 2 else {}
-        strict_jac = [rows.strict_jac] + ([ws.eye_rows[list(limits)]] if limits else [])
-        strict_rhs = [rows.strict_rhs] + ([np.array(list(limits.values()))] if limits else [])
-        eps = [1e-2] * len(strict_jac)
-        ref = _solve_mod._levels_one_by_one(rows, strict_jac, strict_rhs, eps, start, scale,
-                                            params)
-        jac = np.concatenate(strict_jac + [rows.low_jac, rows.post_jac])
-        rhs = np.concatenate(strict_rhs + [rows.low_rhs, rows.post_rhs])
-        got = _solve_mod.stacked_levels(start, jac, rhs, scale,
-                                        [(len(x), 1e-2) for x in strict_rhs],
-                                        len(rows.low_rhs),
-                                        len(rows.post_rhs), params.sr_k0, params.sr_w0)
+        strict = [rows.strict] + ([ws.joint_range.rows(limits)] if limits else [])
+        eps = [1e-2] * len(strict)
+        ref = levels_one_by_one(strict, eps, rows.low, rows.post, start, scale, params.sr_k0,
+                                params.sr_w0)
+        jac = np.concatenate([r.jac for r in strict] + [rows.low.jac, rows.post.jac])
+        rhs = np.concatenate([r.rhs for r in strict] + [rows.low.rhs, rows.post.rhs])
+        got = stacked_levels(start, jac, rhs, scale, [(len(r.rhs), 1e-2) for r in strict],
+                             len(rows.low.rhs), len(rows.post.rhs), params.sr_k0, params.sr_w0)
         if got is not None:
             fast += 1
             with_limits += bool(limits)
-            assert np.abs(got[0] - ref[0]).max() < 1e-7 * max(1.0, np.abs(ref[0]).max())
-            assert got[1] == pytest.approx(ref[1], rel=1e-6, abs=1e-15)
-            assert got[2] == pytest.approx(ref[2], rel=1e-6)
+            assert np.abs(got.a - ref.a).max() < 1e-7 * max(1.0, np.abs(ref.a).max())
+            assert got.damping == pytest.approx(ref.damping, rel=1e-6, abs=1e-15)
+            assert got.manipulability == pytest.approx(ref.manipulability, rel=1e-6)
         motion.step()
     assert fast > 150 and with_limits > 40, (fast, with_limits)  # the rest fell back
 
@@ -262,20 +268,21 @@ def test_stacked_levels_equal_the_levels_one_by_one(robots, robot, choreo):
 def test_warm_start_plans_as_a_cold_start_with_one_solve_a_tick(robots, monkeypatch):
     """The human34 reach rests its waist roll on its bound for two thirds of the motion. Carried
     from tick to tick (as `Motion.step` does), its range row joins the first solve: the plan is
-    the cold start's bit for bit, and the levels are solved once a tick instead of twice."""
+    the cold start's bit for bit, and the levels are solved once a tick instead of twice (the
+    Python solver: the compiled core has its own passes)."""
     r = robots["human34"]
     passes = {"n": 0}
-    stacked = _solve_mod.stacked_levels
+    stacked = _tick_mod.stacked_levels
 
     def counted(*args):
         passes["n"] += 1
         return stacked(*args)
 
-    monkeypatch.setattr(_solve_mod, "stacked_levels", counted)
+    monkeypatch.setattr(_tick_mod, "stacked_levels", counted)
     runs = {}
     for warm in (False, True):
         motion = Motion(r, load_choreography(CHOREO / "human34_reach.yaml", r),
-                        SolverParams.from_robot(r))
+                        SolverParams.from_robot(r, solver="python"))
         contacts = list(motion.contacts.values())
         active, out, limited = (), [], 0
         passes["n"] = 0
@@ -321,7 +328,7 @@ def test_support_polygon_is_the_hull_of_the_sole_corners_every_tick(robots):
     """The cached hull indices never give a polygon other than the hull itself, while the feet
     move (here: the base and legs at random poses) or contacts change."""
     r = robots["op3"]
-    ws = _solve_mod.Workspace(r)
+    ws = Workspace(r)
     data = r.model.createData()
     rng = np.random.default_rng(3)
     q = r.q0.copy()
@@ -398,3 +405,132 @@ def _area(poly: np.ndarray) -> float:
     p = poly[np.isfinite(poly[:, 0])]
     x, y = p[:, 0], p[:, 1]
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)))
+
+
+def test_the_checks_are_one_enum_from_the_solve_to_the_recording_and_the_plot(robots):
+    """A correcting motion (the OP3's fast rock, Python solver): every name in
+    `Solution.failed` is a `Check`, in `Check` order; the recording's `check_names` are the
+    enum's values (the strings of the NPZ format) and its `failed_checks` columns are the ticks'
+    `failed`; the plot counts them per check, skipping names it does not know."""
+    r = robots["op3"]
+    params = SolverParams.from_robot(r, solver="python")
+    motion = Motion(r, load_choreography(CHOREO / "op3_fast_rock.yaml", r), params)
+    recorder = Recorder(motion)
+    failed = []
+    for _ in range(240):
+        t, q, v = motion.t, motion.q, motion.v
+        tick = motion.step()
+        recorder.add(t, q, v, tick)
+        failed.append(tick.solution.failed)
+    assert any(failed), "the fast rock fails checks before its correction"
+    order = list(Check)
+    for names in failed:
+        assert all(type(n) is Check for n in names)
+        assert [order.index(n) for n in names] == sorted(order.index(n) for n in names)
+    rec = recorder.recording()
+    assert rec["check_names"].tolist() == ["pull", "friction", "zmp", "yaw", "margin", "capture"]
+    assert rec["check_names"].tolist() == [c.value for c in CHECKS]
+    for row, names in zip(rec["failed_checks"], failed, strict=True):
+        assert [c for c, hit in zip(CHECKS, row, strict=True) if hit] == names
+    counts = failed_counts(rec.arrays)
+    assert counts and all(counts[c] == sum(c in n for n in failed) for c in counts)
+    assert set(counts) == {c for n in failed for c in n}
+    renamed = dict(rec.arrays, check_names=np.array(["pull", "friction", "zmp", "yaw",
+                                                     "margin", "wobble"]))
+    assert Check.CAPTURE not in failed_counts(renamed)
+    assert {c: n for c, n in counts.items() if c != Check.CAPTURE} == failed_counts(renamed)
+    assert {c for c in Check if c.validity} == VALIDITY == {Check.PULL, Check.FRICTION,
+                                                            Check.ZMP, Check.YAW}
+
+
+def _box(lo, hi):
+    n = len(lo)
+    return JointBox(np.asarray(lo, float), np.asarray(hi, float), np.ones(n))
+
+
+@settings(max_examples=60, deadline=None)
+@given(a=st.lists(st.floats(-50, 50), min_size=6, max_size=6),
+       warm=st.lists(st.tuples(st.integers(0, 5), st.sampled_from([1, -1])), max_size=4,
+                     unique_by=lambda x: x[0]))
+def test_the_active_set_adds_the_worst_violators_and_saves_and_restores(a, warm):
+    """The active set over a joint box: a warm start joins at its side's bound, on probation;
+    `add_violators` takes at most three joints a pass not held yet, the furthest outside first,
+    each at the bound it left; a saved set is a copy that later changes do not touch, and a set
+    restored from it holds exactly its rows (none on probation)."""
+    box = _box([-1.0] * 6, [2.0] * 6)
+    active = ActiveSet.warm(tuple(warm), box)
+    assert active.hinted == {j for j, _ in warm}
+    assert all(active.joints[j] == (2.0 if s > 0 else -1.0) for j, s in warm)
+    before = active.save()
+    aj = np.array(a)
+    excess = np.maximum(aj - box.hi, box.lo - aj)
+    outside = [int(i) for i in np.argsort(-excess) if excess[i] > 1e-9]
+    added = active.add_violators(aj, box)
+    fresh = [i for i in outside if i not in before.joints][:3]
+    assert added == bool(fresh)
+    assert list(active.joints) == list(before.joints) + fresh
+    for i in fresh:
+        side = 1 if aj[i] > box.hi[i] else -1
+        assert active.sides[i] == side
+        assert active.joints[i] == (box.hi[i] if side > 0 else box.lo[i])
+    assert dict(before.joints) == {j: (2.0 if s > 0 else -1.0) for j, s in warm}
+    saved = active.save()
+    active.drop(list(active.joints))
+    assert not active.joints and not active.hinted
+    back = ActiveSet.restored(saved)
+    assert back.joints == saved.joints and back.sides == saved.sides and not back.hinted
+    assert saved.warm_start() == tuple(sorted(saved.sides.items()))
+
+
+def test_a_warm_start_row_is_unneeded_where_its_dual_pulls_inward():
+    """A row θ̈ ≤ b (upper side) is needed where its dual y ≤ 0, a row θ̈ ≥ b where y ≥ 0;
+    the others on probation are unneeded. Rows that joined after the warm start (not on
+    probation) are never dropped this way; without duals every row on probation goes."""
+    box = _box([-1.0] * 4, [1.0] * 4)
+    active = ActiveSet.warm(((0, 1), (1, 1), (2, -1), (3, -1)), box)
+    assert active.unneeded(np.array([0.5, -0.5, 0.5, -0.5])) == {0, 3}
+    assert active.unneeded(None) == {0, 1, 2, 3}
+    active.hinted = {1, 2}
+    assert active.unneeded(np.array([0.5, -0.5, -0.5, -0.5])) == {2}
+    assert active.drop({2}) and list(active.joints) == [0, 1, 3] and active.hinted == {1}
+
+
+def test_the_limits_give_rows_that_hold_them_at_their_bounds(robots):
+    """Joint range: the box keeps a joint from passing its bound when it takes the box's θ̈ for
+    a tick and then brakes at `brake_acceleration`, and its rows pick out the joints held.
+    Tilt: no row while the base is upright or without a limit; leaning past half the limit a
+    row whose `rows` hold φ̈ at its bound, and which binds for a θ̈ leaning faster."""
+    r = robots["op3"]
+    ws = Workspace(r)
+    params = SolverParams.from_robot(r, solver="python")
+    jr = ws.joint_range
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        q = pin.integrate(r.model, r.q0, rng.normal(0, 0.05, r.model.nv))
+        q[ws.idx_q] = rng.uniform(ws.lower, ws.upper)
+        v = rng.normal(0, 1.0, r.model.nv)
+        box = jr.box(q, v, params)
+        assert (box.lo <= box.hi).all()
+        vj = v[ws.idx_v] + box.hi * params.dt
+        qj = q[ws.idx_q] + vj * params.dt
+        feasible = np.abs(box.hi) < params.max_acceleration  # the acceleration limit did not win
+        stop = qj + np.maximum(vj, 0.0) ** 2 / (2 * params.brake_acceleration)
+        assert (stop[feasible] <= ws.upper[feasible] + 1e-9).all()
+        assert ((box.scale > 0) & (box.scale <= 1)).all()
+    held = {3: 0.5, 1: -2.0}
+    rows = jr.rows(held)
+    a = rng.normal(size=r.model.nv)
+    assert np.array_equal(rows.jac @ a, a[ws.idx_v[[3, 1]]])
+    assert rows.rhs.tolist() == [0.5, -2.0]
+    kin = ws.kin.update(r.q0, np.zeros(r.model.nv))
+    assert ws.tilt.row(kin, kin.v, params) is None
+    lean = r.q0.copy()
+    lean[3:7] = pin.Quaternion(pin.exp3(np.array([0.0, 0.8 * params.max_tilt, 0.0]))).coeffs()
+    kin = ws.kin.update(lean, np.zeros(r.model.nv))
+    assert ws.tilt.row(kin, kin.v, dataclasses.replace(params, max_tilt=None)) is None
+    tilt = ws.tilt.row(kin, kin.v, params)
+    assert tilt is not None and abs(tilt.row[4]) == pytest.approx(1.0)
+    jac, rhs = tilt.rows()
+    assert jac.shape == (1, r.model.nv) and rhs.tolist() == [tilt.hi]
+    faster = tilt.row * (tilt.hi + 1.0)
+    assert tilt.binds(faster) and not tilt.binds(tilt.row * (tilt.hi - 1.0))

@@ -12,9 +12,9 @@ import pytest
 
 from robotd.bus.goals import START_TOLERANCE
 from robotd.bus.mock import MockBus
-from robotd.bus.servo_model import servo_models
 from robotd.choreography import Choreography, load_choreography
 from robotd.model import load_robot
+from robotd.servos.model import servo_models
 from tests.conftest import CONFIGS, one_link_arm
 from tests.test_daemon_unit import VirtualRig
 

@@ -16,6 +16,7 @@ import pytest
 from tests.conftest import ROOT
 
 UNIT = ROOT / "systemd" / "robotd.service"
+NETWORK_DROP_IN = ROOT / "systemd" / "robotd-network.conf"
 RULES = ROOT / "systemd" / "99-dynamixel.rules"
 MAX_EXPOSURE = 2.0  # issue 13: "systemd-analyze security --offline=yes" ≤ 2.0
 
@@ -35,9 +36,12 @@ def unit_settings(text: str) -> dict[str, list[str]]:
     return out
 
 
-def exposure(unit: Path) -> float:
+def exposure(unit: Path, root: Path | None = None) -> float:
+    """The unit's exposure; with `root`, `unit` is a unit name under ROOT/etc/systemd/system
+    (its drop-ins included)."""
+    where = [f"--root={root}", unit.name] if root is not None else [str(unit)]
     out = subprocess.run(["systemd-analyze", "security", "--offline=yes",
-                          f"--threshold={int(MAX_EXPOSURE * 10)}", str(unit)],
+                          f"--threshold={int(MAX_EXPOSURE * 10)}", *where],
                          capture_output=True, text=True, timeout=60)
     m = re.search(r"Overall exposure level for \S+: (\d+(?:\.\d+)?)", out.stdout)
     assert m, out.stdout + out.stderr
@@ -120,3 +124,46 @@ def test_udev_rule_names_one_adapter_by_serial():
     assert len({re.search(r'ATTRS\{serial\}=="([^"]+)"', r).group(1) for r in rules}) == 1
     assert any('ATTR{latency_timer}="1"' in r for r in rules)
     assert "udevadm info -a -n /dev/ttyUSB0" in RULES.read_text()
+
+
+def _installed_with_drop_in(tmp_path: Path) -> Path:
+    """A root with the unit and the network drop-in installed as the README says."""
+    system = tmp_path / "etc" / "systemd" / "system"
+    (system / "robotd.service.d").mkdir(parents=True)
+    (system / "robotd.service").write_text(UNIT.read_text())
+    (system / "robotd.service.d" / "network.conf").write_text(NETWORK_DROP_IN.read_text())
+    return tmp_path
+
+
+@needs_analyze
+def test_network_drop_in_exposure(tmp_path):
+    """With the zenoh drop-in the unit stays at most 2, above the unit alone: the drop-in is
+    read, and it adds only the network."""
+    root = _installed_with_drop_in(tmp_path)
+    with_network = exposure(Path("robotd.service"), root)
+    assert exposure(UNIT) < with_network <= MAX_EXPOSURE
+
+
+def test_network_drop_in_opens_only_the_network():
+    s = unit_settings(NETWORK_DROP_IN.read_text())
+    assert set(s) == {"After", "PrivateNetwork", "RestrictAddressFamilies", "IPAddressAllow"}
+    assert s["PrivateNetwork"] == ["no"]
+    assert set(" ".join(s["RestrictAddressFamilies"]).split()) == {"AF_INET", "AF_INET6",
+                                                                   "AF_NETLINK"}
+    assert s["IPAddressAllow"] == ["localhost"]  # loopback, as network.listen/connect default
+    base = unit_settings(UNIT.read_text())
+    assert base["IPAddressDeny"] == ["any"]  # what the allow list narrows
+
+
+@needs_analyze
+def test_network_drop_in_verifies_without_unknown_keys(tmp_path):
+    unit = UNIT.read_text().replace("/opt/robotd/.venv/bin/robotd",
+                                    str(Path(sys.executable).with_name("robotd")))
+    path = tmp_path / "robotd.service"
+    # the drop-in's sections after the unit's: what systemd does with a drop-in
+    path.write_text(unit + "\n" + NETWORK_DROP_IN.read_text())
+    out = subprocess.run(["systemd-analyze", "verify", str(path)], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert "ignoring" not in out.stderr.lower() and "unknown" not in out.stderr.lower(), \
+        out.stderr

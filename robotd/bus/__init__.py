@@ -1,1 +1,2 @@
-"""The bus room: servo model data, and (later) the Dynamixel, mock and simulation backends."""
+"""The bus room: the Dynamixel, mock and simulation backends (the servo models they speak to are
+`robotd.servos`)."""

@@ -52,8 +52,40 @@ class Present:
         return [i for i, s in self.servos.items() if s.error & 0x80]
 
 
+READ_METHODS = ("fast_sync_read", "sync_read", "bulk_read", "per_servo", "simulation")
+
+
+@dataclass(frozen=True)
+class BusTiming:
+    """How one physical bus is read at a loop rate, and what a tick costs it on the wire."""
+
+    name: str  # the bus's name (`buses:` key; "bus" for the one `bus:`)
+    protocol: float
+    baudrate: int  # bit/s
+    servos: int
+    method: str  # how the servos that can be read together are: one of READ_METHODS
+    read_spread: int  # ticks over which one read of every servo is spread (1: all every tick)
+    tick_seconds: float  # wire time of the busiest tick: goal write + that tick's reads [s]
+    max_rate_hz: float  # the highest loop rate some plan of this bus holds
+    latency_seconds: float = 0.0  # USB adapter latency assumed per exchange with a reply [s]
+
+
 class Bus(ABC):
-    """One Dynamixel bus. Joint angles in, joint angles out: ticks exist only behind this."""
+    """One Dynamixel bus (or several behind one face: `robotd.bus.multi`). Joint angles in,
+    joint angles out: ticks exist only behind this."""
+
+    def plan(self, rate_hz: float, reply_window: float) -> list[BusTiming]:
+        """Choose how every physical bus is read at `rate_hz` so that its wire time fits the
+        period and no servo goes unread for `reply_window` [s], adopt it, and return it (one
+        BusTiming per physical bus). BusError (one line: the bus, the rate asked, the highest
+        rate it can hold, the remedies) when no plan fits. Backends without a wire: a trivial
+        plan."""
+        return []
+
+    def close_gone(self) -> None:
+        """After a BusGone: close what is gone (the whole bus here; a composite bus only the
+        physical bus that vanished, so `open` brings back only that one)."""
+        self.close()
 
     @abstractmethod
     def open(self) -> None: ...
@@ -81,12 +113,15 @@ class Bus(ABC):
 
     @abstractmethod
     def request_present(self, extended: bool = False) -> None:
-        """Send the read request now; `collect_present` picks the answer up (next tick)."""
+        """Send the read request now; `collect_present` picks the answer up (next tick). With
+        a plan that spreads reads over ticks, each request reads that tick's share: the others'
+        positions in the answer are their last reading, and they are not `missing`."""
 
     @abstractmethod
     def collect_present(self) -> Present: ...
 
     def read_present(self, extended: bool = False) -> Present:
+        """Every servo read now (whatever the plan spreads): bring-up and recovery need all."""
         self.request_present(extended)
         return self.collect_present()
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -12,7 +13,8 @@ import pinocchio as pin
 from robotd.choreography.schema import ChoreographySpec, TrackSpec
 from robotd.config.schema import GainSpec
 from robotd.limits import LIMITS
-from robotd.model.robot import Robot
+from robotd.model.robot import Robot, frame_names
+from robotd.names import did_you_mean, expected_name
 from robotd.schema import INVALID, key_names, parse
 from robotd.yamlio import Kind, Source, load_yaml
 
@@ -66,7 +68,8 @@ def load_choreography(path: str | Path, robot: Robot, *, echo: bool = True) -> C
     for i, ev in enumerate(ch.contacts):
         if ev.contact is not None and ev.contact not in contact_names:
             src.problem(("contacts", i, "contact"), "no such contact in the robot config",
-                        ev.contact, "one of " + ", ".join(sorted(contact_names)))
+                        ev.contact, "one of " + ", ".join(sorted(contact_names))
+                        + did_you_mean(ev.contact, sorted(contact_names)))
         elif ev.t is not None and ev.active is not None:
             events.append(ContactEvent(ev.t, ev.contact, ev.active))
     src.raise_if_problems()
@@ -90,6 +93,16 @@ def _gains(robot: Robot, ts: TrackSpec) -> Gains:
     default: GainSpec = {"com": g.com, "com_xy": g.com, "posture": g.posture}.get(ts.kind, g.track)
     chosen = ts.gains if ts.gains is not None and ts.gains.kp is not None else default
     return Gains(chosen.kp, chosen.kd)
+
+
+def _finite(x: object) -> bool:
+    """A finite number (not a bool; an integer too large for a float is not)."""
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
 
 
 def _keyframes(ts: TrackSpec, path: tuple, src: Source, dim: int | None,
@@ -128,10 +141,10 @@ def _keyframes(ts: TrackSpec, path: tuple, src: Source, dim: int | None,
             for jn in joints:
                 angle = value[jn]
                 if jn not in known:
-                    src.problem(kp + (1, jn), "not an actuated joint", jn, "a joint of the robot")
+                    src.problem(kp + (1, jn), "not an actuated joint", jn,
+                                expected_name("a joint of the robot", jn, known))
                     ok = False
-                elif not isinstance(angle, int | float) or isinstance(angle, bool) or \
-                        not np.isfinite(angle):
+                elif not _finite(angle):
                     src.problem(kp + (1, jn), "wrong type", angle, "a finite angle in rad")
                     ok = False
                 elif ts.values == "absolute" and not known[jn].lower <= angle <= known[jn].upper:
@@ -142,8 +155,7 @@ def _keyframes(ts: TrackSpec, path: tuple, src: Source, dim: int | None,
             values.append(row)
             continue
         if not (isinstance(value, list) and len(value) == dim and all(
-                isinstance(x, int | float) and not isinstance(x, bool) and np.isfinite(x)
-                and abs(x) < 1e3 for x in value)):
+                _finite(x) and abs(x) < 1e3 for x in value)):
             src.problem(kp + (1,), "wrong value", value, f"a list of {dim} finite numbers "
                         f"for a {ts.kind} track")
             ok = False
@@ -168,7 +180,8 @@ def _build_track(robot: Robot, name: str, ts: TrackSpec, path: tuple, src: Sourc
         fid = robot.frame_id(ts.target)
         if fid < 0:
             src.problem(path + ("target",), "no such frame", ts.target,
-                        "a link or a frame defined in the robot config")
+                        expected_name("a link or a frame defined in the robot config", ts.target,
+                                      frame_names(robot.model)))
             return None
     elif ts.target is not None and not (kind.startswith("com") and ts.target == "com"):
         src.problem(path + ("target",), f"a {kind} track takes no target frame", ts.target,

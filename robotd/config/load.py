@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from robotd.bus.servo_model import ServoModel, find_servo_model, servo_models
-from robotd.config.schema import ContactSpec, RobotConfig
+from robotd.config.schema import BusSpec, ContactSpec, JointSpec, RobotConfig
 from robotd.limits import LIMITS
+from robotd.names import did_you_mean, expected_name
 from robotd.schema import INVALID, parse
+from robotd.servos.model import ServoModel, find_servo_model, servo_models
 from robotd.yamlio import KeyPath, Kind, Source, file_problem, load_yaml
 
 # Baud rates a Dynamixel bus can run at, by protocol (from the servos' Baud Rate codes).
@@ -45,7 +47,9 @@ def load_config(path: str | Path) -> LoadedConfig:
     _check_model_source(loaded)
     _check_joints(loaded)
     _check_speeds(loaded)
+    _check_gains(loaded)
     _check_bus(loaded)
+    _check_network(loaded)
     for name, contact in cfg.contacts.items():
         poly = _contact_polygon(contact, ("contacts", name), src)
         if poly is not None:
@@ -82,7 +86,7 @@ def _check_model_source(loaded: LoadedConfig) -> None:
     for name in loaded.config.sim.joints:
         if name not in loaded.config.joints:
             src.problem(("sim", "joints", name), "not a configured joint", name,
-                        "a joint under `joints`")
+                        expected_name("a joint under `joints`", name, loaded.config.joints))
     mjcf = loaded.config.sim.mjcf
     if mjcf is not None:
         _check_file(loaded, ("sim", "mjcf"), mjcf, "an MJCF file", LIMITS.mjcf_bytes,
@@ -91,19 +95,22 @@ def _check_model_source(loaded: LoadedConfig) -> None:
 
 def _check_joints(loaded: LoadedConfig) -> None:
     cfg, src = loaded.config, loaded.src
-    ids: dict[int, str] = {}
+    ids: dict[tuple[str, int], str] = {}  # (bus, id) → joint: ids are unique per bus
     for name, j in cfg.joints.items():
         path = ("joints", name)
         if j.id is not None:
-            if j.id in ids:
-                src.problem(path + ("id",), f"servo id already used by joint {ids[j.id]!r}", j.id,
-                            "ids unique on the bus")
+            key = (joint_bus(cfg, j), j.id)
+            if key in ids:
+                src.problem(path + ("id",), f"servo id already used by joint {ids[key]!r}", j.id,
+                            "ids unique on the bus" if not cfg.buses else
+                            f"ids unique on bus {key[0]}")
             else:
-                ids[j.id] = name
+                ids[key] = name
         servo = find_servo_model(j.servo) if j.servo is not None else None
         if j.servo is not None and servo is None:
             src.problem(path + ("servo",), "unknown servo model", j.servo,
-                        "one of " + ", ".join(servo_models()))
+                        "one of " + ", ".join(servo_models()) + did_you_mean(j.servo,
+                                                                             servo_models()))
         if servo is not None:
             loaded.servos[name] = servo
         if j.range is None:
@@ -151,21 +158,108 @@ def _check_speeds(loaded: LoadedConfig) -> None:
                         f"{loaded.servos[slowest].name} of joint {slowest}")
 
 
-def _check_bus(loaded: LoadedConfig) -> None:
+DEFAULT_BUS = "bus"  # the name of the one bus a config's `bus:` key describes
+_BUS_NAME = re.compile(r"[A-Za-z0-9_-]{1,32}")
+
+
+def bus_specs(cfg: RobotConfig) -> dict[str, BusSpec]:
+    """The physical buses by name, in config order: `buses`, or the one `bus` (named "bus")."""
+    return dict(cfg.buses) if cfg.buses else {DEFAULT_BUS: cfg.bus}
+
+
+def joint_bus(cfg: RobotConfig, joint: JointSpec) -> str:
+    """The name of the bus a joint's servo is on: its `bus`, else the only one ('' when there
+    are several and it names none: a config problem)."""
+    if joint.bus is not None:
+        return joint.bus
+    names = list(bus_specs(cfg))
+    return names[0] if len(names) == 1 else ""
+
+
+def _check_gains(loaded: LoadedConfig) -> None:
+    """Every `joints.<j>.gains` key is a gain of the joint's servo model, every value within its
+    register's range (robotd/servos/model.py: the model's `gains`)."""
     cfg, src = loaded.config, loaded.src
-    bus = cfg.bus
-    allowed = _P2_BAUDS if bus.protocol == 2.0 else _P1_BAUDS
-    if bus.baudrate not in allowed:
-        src.problem(("bus", "baudrate"), f"not a Protocol {bus.protocol} baud rate", bus.baudrate,
-                    "one of " + ", ".join(str(b) for b in sorted(allowed)))
-    if bus.return_delay % 2:
-        src.problem(("bus", "return_delay"), "not a multiple of 2 µs", bus.return_delay,
-                    "an even number of µs")
     for name, servo in loaded.servos.items():
-        if servo.protocol != bus.protocol:
-            src.problem(("joints", name, "servo"), f"{servo.name} speaks Protocol "
-                        f"{servo.protocol}, the bus is set to {bus.protocol}", servo.name,
-                        f"a Protocol {bus.protocol} servo, or bus.protocol: {servo.protocol}")
+        for key, value in cfg.joints[name].gains.items():
+            path = ("joints", name, "gains", key)
+            if src.has_problem(path):
+                continue
+            gain = servo.gains.get(key)
+            if gain is None:
+                keys = ", ".join(servo.gain_keys)
+                src.problem(path, f"not a gain of the {servo.name}", key,
+                            (f"one of {keys}" if keys else "no gains (this model has none)")
+                            + did_you_mean(key, servo.gain_keys))
+            elif not gain.minimum <= value <= gain.maximum:
+                src.problem(path, f"outside the {servo.name}'s {key} register range", value,
+                            f"an integer in [{gain.minimum}, {gain.maximum}] ({gain.unit}; "
+                            f"factory value {gain.default})")
+
+
+def _check_bus(loaded: LoadedConfig) -> None:
+    """Every bus (baud rate, return delay, a port of its own), the servos' protocol against
+    their bus's, and each joint's `bus` naming one (required when there are several)."""
+    cfg, src = loaded.config, loaded.src
+    raw = src.data if isinstance(src.data, dict) else {}
+    if cfg.buses is not None and "bus" in raw:
+        src.problem(("buses",), "give either `bus` (one bus) or `buses` (several, by name), "
+                    "not both", expected="bus: {port: …} or buses: {NAME: {port: …}, …}")
+    if cfg.buses is not None and not cfg.buses and not src.has_problem(("buses",)):
+        src.problem(("buses",), "no bus", {}, "at least one NAME: {port: …, baudrate: …}")
+    specs = bus_specs(cfg)
+    multi = cfg.buses is not None
+    ports: dict[str, str] = {}
+    for bus_name, bus in specs.items():
+        path = ("buses", bus_name) if multi else ("bus",)
+        if multi and not _BUS_NAME.fullmatch(bus_name):
+            src.problem(path, "not a bus name", bus_name,
+                        "1 to 32 letters, digits, '_' or '-' (it is used on the command line: "
+                        "--port NAME=PATH)")
+        if bus is None:
+            continue
+        allowed = _P2_BAUDS if bus.protocol == 2.0 else _P1_BAUDS
+        if bus.baudrate not in allowed:
+            src.problem(path + ("baudrate",), f"not a Protocol {bus.protocol} baud rate",
+                        bus.baudrate, "one of " + ", ".join(str(b) for b in sorted(allowed)))
+        if bus.return_delay % 2:
+            src.problem(path + ("return_delay",), "not a multiple of 2 µs", bus.return_delay,
+                        "an even number of µs")
+        if bus.port in ports:
+            src.problem(path + ("port",), f"the same port as bus {ports[bus.port]}", bus.port,
+                        "one serial device per bus")
+        else:
+            ports[bus.port] = bus_name
+    for name, j in cfg.joints.items():
+        path = ("joints", name)
+        if j is None:
+            continue
+        bus_name = joint_bus(cfg, j)
+        if not bus_name:
+            src.problem(path, "no `bus`: required when there are several buses",
+                        expected="bus: " + " or ".join(specs))
+            continue
+        if bus_name not in specs:
+            src.problem(path + ("bus",), "no such bus", bus_name,
+                        expected_name("a bus under `buses`" if multi else
+                                      f"{DEFAULT_BUS!r} (the one `bus`), or several under "
+                                      "`buses`", bus_name, specs))
+            continue
+        bus, servo = specs[bus_name], loaded.servos.get(name)
+        if servo is not None and bus is not None and servo.protocol != bus.protocol:
+            where = f"buses.{bus_name}.protocol" if multi else "bus.protocol"
+            src.problem(path + ("servo",), f"{servo.name} speaks Protocol "
+                        f"{servo.protocol}, the bus{f' {bus_name}' if multi else ''} is set to "
+                        f"{bus.protocol}", servo.name,
+                        f"a Protocol {bus.protocol} servo, or {where}: {servo.protocol}")
+
+
+def _check_network(loaded: LoadedConfig) -> None:
+    """`network:` (endpoints, ROS names, security files): robotd.network.checks."""
+    from robotd.network.checks import check_network
+
+    if loaded.config.network is not None:
+        check_network(loaded.config.network, loaded.src, loaded.base_dir)
 
 
 def _contact_polygon(contact: ContactSpec, path: tuple, src: Source) -> np.ndarray | None:

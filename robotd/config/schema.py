@@ -86,6 +86,13 @@ class JointSpec:
     offset: float = spec(0.0, unit="rad", ge=-7, le=7, doc="joint angle at the servo's centre tick")
     max_velocity: float | None = spec(None, unit="rad/s", gt=0,
                                       doc="joint speed limit (default: the servo's no-load speed)")
+    bus: str | None = spec(None, doc="the bus (a name under `buses`) the servo is on; required "
+                                     "when there are several, default the only one")
+    gains: dict[str, int] = spec(
+        doc="servo gains written at start-up, register values in the servo's own units (omitted "
+            "keys keep the servo's factory value): X series and MX(2.0) p, i, d (Position P/I/D "
+            "Gain); MX(1.0) and XL-320 p, i, d (P/I/D Gain); AX margin, slope, punch (CW and CCW "
+            "Compliance Margin and Slope, Punch)", factory=dict)
 
 
 @dataclass
@@ -196,6 +203,9 @@ class ControlSpec:
                                      doc="deceleration at which joints brake toward a range bound")
     sr_k0: float = spec(0.01, ge=0, doc="SR-inverse damping k0")
     sr_w0: float = spec(0.001, gt=0, doc="SR-inverse manipulability threshold w0")
+    solver: Literal["native", "python"] = spec(
+        "native", doc="the solver tick: native (the compiled core, robotd.solver._native) or "
+                      "python (the reference it is tested against)")
     gains: GainsSpec = spec(doc="feedback gains", factory=GainsSpec)
     balance: BalanceSpec = spec(doc="balance (CoM, posture, capture point)", factory=BalanceSpec)
     compliance: ComplianceSpec = spec(doc="servo sag compensation (feed-forward)",
@@ -238,6 +248,67 @@ class SimSpec:
 
 
 @dataclass
+class NetworkTlsSpec:
+    certificate: str | None = spec(None, doc="this daemon's certificate (PEM), relative to the "
+                                             "config; shown to the peers it meets")
+    private_key: str | None = spec(None, doc="the certificate's private key (PEM), relative to "
+                                             "the config")
+    root_ca: str | None = spec(None, doc="the CA (PEM) peers' certificates must be signed by, "
+                                         "relative to the config")
+    mutual: bool = spec(False, doc="peers must show a certificate signed by `root_ca` (mutual "
+                                   "TLS): peers without one are refused")
+
+
+@dataclass
+class NetworkSecuritySpec:
+    commands: Literal["none", "authenticated", "any"] = spec(
+        "none", doc="who may send commands (targets, load, pause, hold, resume, torque, record, "
+                    "shutdown): none (publish only; the command queryable answers status "
+                    "only), authenticated (every link is authenticated: needs `users` or "
+                    "`tls.mutual`), any (any peer that can connect)")
+    user: str | None = spec(None, doc="zenoh user name this daemon authenticates with when it "
+                                      "connects (with `password_file`)")
+    password_file: str | None = spec(None, doc="file holding that user's password (one line), "
+                                               "relative to the config")
+    users: str | None = spec(None, doc="zenoh user/password dictionary (`user:password` per "
+                                       "line), relative to the config: only these peers may "
+                                       "link to this daemon")
+    tls: NetworkTlsSpec | None = spec(None, doc="TLS (endpoints tls/HOST:PORT)")
+
+
+@dataclass
+class NetworkSpec:
+    enabled: bool = spec(False, doc="open a zenoh session (ROS 2 over rmw_zenoh) beside the "
+                                    "control socket")
+    mode: Literal["peer", "client"] = spec("peer", doc="zenoh mode: peer (links to peers and "
+                                                       "routers) or client (through one router)")
+    listen: list[str] = spec(doc="endpoints this daemon listens on (peer mode), e.g. "
+                                 "tcp/127.0.0.1:7448 (port 0: any free port)",
+                             factory=lambda: ["tcp/127.0.0.1:0"],
+                             max_len=LIMITS.network_endpoints, max_len_name="network_endpoints")
+    connect: list[str] = spec(doc="endpoints this daemon connects to (the ROS 2 zenoh router, "
+                                  "rmw_zenohd, listens on tcp/127.0.0.1:7447)",
+                              factory=lambda: ["tcp/127.0.0.1:7447"],
+                              max_len=LIMITS.network_endpoints, max_len_name="network_endpoints")
+    multicast_scouting: bool = spec(False, doc="find peers by UDP multicast (off: only the "
+                                               "endpoints above)")
+    domain_id: int = spec(0, ge=0, le=232, doc="ROS domain id (ROS_DOMAIN_ID)")
+    namespace: str = spec("", doc="ROS namespace of the topics, e.g. /op3 (empty: none)")
+    node: str = spec("robotd", doc="ROS node name")
+    topics: Literal["ros2", "plain"] = spec(
+        "ros2", doc="ros2: rmw_zenoh's key expressions, attachments and liveliness tokens (ROS "
+                    "2 nodes on rmw_zenoh see the topics); plain: the bare topic names, as "
+                    "zenoh-bridge-ros2dds maps them")
+    publish_rate: float = spec(20.0, unit="Hz", gt=0, le=LIMITS.network_publish_hz,
+                               doc="joint_states, tf, diagnostics and status per second at most")
+    target_seconds: float = spec(0.5, unit="s", gt=0, le=LIMITS.target_seconds,
+                                 doc="a target from a PoseStamped/PointStamped is reached over "
+                                     "this long (the socket's target `duration`)")
+    security: NetworkSecuritySpec = spec(doc="authentication, TLS, who may command",
+                                         factory=NetworkSecuritySpec)
+
+
+@dataclass
 class RobotConfig:
     name: str = spec(doc="robot name")
     model: ModelSpec = spec(doc="kinematics and inertia: `urdf` or inline `links`")
@@ -246,8 +317,14 @@ class RobotConfig:
     frames: dict[str, FrameSpec] = spec(doc="extra operational frames (hands, soles)",
                                         factory=dict)
     contacts: dict[str, ContactSpec] = spec(doc="named contacts (soles)", factory=dict)
-    bus: BusSpec = spec(doc="Dynamixel bus", factory=BusSpec)
+    bus: BusSpec = spec(doc="Dynamixel bus (one bus, named `bus`; or give `buses`)",
+                        factory=BusSpec)
+    buses: dict[str, BusSpec] | None = spec(
+        None, doc="several Dynamixel buses by name (one USB adapter each, served in parallel); "
+                  "not with `bus`", max_len=LIMITS.bus_count, max_len_name="bus_count")
     control: ControlSpec = spec(doc="loop and solver settings", factory=ControlSpec)
     choreography: str | None = spec(None, doc="default choreography file, relative to the config")
     sim: SimSpec = spec(doc="physics simulation (`robotd run --sim`, `robotd simulate`)",
                         factory=SimSpec)
+    network: NetworkSpec = spec(doc="the zenoh / ROS 2 interface (off by default)",
+                                factory=NetworkSpec)

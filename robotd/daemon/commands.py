@@ -21,7 +21,8 @@ from robotd.limits import LIMITS
 
 # JSON types of arguments and how the docs and errors say them.
 TYPES = {"string": "a string", "number": "a finite number", "integer": "an integer",
-         "boolean": "true or false", "numbers": "a list of finite numbers"}
+         "boolean": "true or false", "numbers": "a list of finite numbers",
+         "strings": "a list of strings"}
 
 
 class RequestError(UserError):
@@ -52,6 +53,8 @@ class Arg:
                 if len(self.choices) > 1 else json.dumps(self.choices[0])
         if self.type == "numbers":
             return f"a list of 1 to {LIMITS.request_list_items} finite numbers"
+        if self.type == "strings":
+            return f"a list of 1 to {LIMITS.request_list_items} strings"
         text = TYPES[self.type]
         if self.minimum is not None and self.maximum is not None:
             return f"{text} in {self.minimum:g}..{self.maximum:g}"
@@ -74,6 +77,9 @@ class Arg:
         elif self.type == "numbers":
             ok = (isinstance(value, list) and 1 <= len(value) <= LIMITS.request_list_items
                   and all(_finite(x) for x in value))
+        elif self.type == "strings":
+            ok = (isinstance(value, list) and 1 <= len(value) <= LIMITS.request_list_items
+                  and all(isinstance(x, str) and "\x00" not in x for x in value))
         else:
             raise AssertionError(f"unknown argument type {self.type!r}")
         return ok and (not self.choices or any(value == c and type(value) is type(c)
@@ -92,6 +98,7 @@ class Command:
     help: str
     args: tuple[Arg, ...] = ()
     handler: str | None = "loop"  # "loop": Daemon._cmd_<name>; None: the socket server answers
+    # (status, subscribe)
     check: Callable[[dict], str | None] | None = None  # across arguments: an error or None
     reply_seconds: float = LIMITS.reply_seconds  # the loop's reply is due within this
 
@@ -120,6 +127,14 @@ def _finite(value: object) -> bool:
         return False
 
 
+def _teach_check(args: dict) -> str | None:
+    if args.get("end") and "joints" in args:
+        return "teach --end takes no joints"
+    if not args.get("end") and "joints" not in args:
+        return "teach needs the joints to free (or --end)"
+    return None
+
+
 def _record_check(args: dict) -> str | None:
     if args["action"] == "start" and not args.get("file"):
         return "record start needs a file"
@@ -134,6 +149,12 @@ _PATH_HELP = ("a relative path is resolved by the daemon in its configured direc
 COMMANDS: tuple[Command, ...] = (
     Command("status", "the daemon's state, loop and solver figures, ZMP, tracks and servos "
             "(answered from the loop's last snapshot, never waiting for a tick)", handler=None),
+    Command("subscribe", "a state stream on this connection: after the reply, one JSON line "
+            "per loop snapshot (planned, goal and present angles, ZMP, checks, tracks' targets) "
+            "at most RATE a second, until the connection closes (robotd studio --attach)", (
+        Arg("rate", "number", "frames per second at most", required=False,
+            default=LIMITS.stream_rate_hz, minimum=0.0, exclusive_minimum=True,
+            maximum=LIMITS.stream_rate_hz, option=True),), handler=None),
     Command("target", "move a track's target live, from where it is, over DURATION seconds", (
         Arg("track", "string", "the track's name (status: tracks)"),
         Arg("value", "numbers", "the new target, as many numbers as the track has (a position: "
@@ -158,6 +179,13 @@ COMMANDS: tuple[Command, ...] = (
         Arg("file", "string", f"the NPZ to write (start only); {_PATH_HELP}", required=False,
             path=True)), check=_record_check,
         reply_seconds=LIMITS.save_seconds + LIMITS.reply_seconds),  # stop: once it is saved
+    Command("teach", "teach by hand: torque off on JOINT… and every joint they carry (not a "
+            "limb the robot stands on); the choreography pauses, their goals follow the present "
+            "angles; --end turns their torque back on where they were left (paused there)", (
+        Arg("joints", "strings", "the joints to free (with every joint below them)",
+            required=False, metavar="JOINT"),
+        Arg("end", "boolean", "end teaching: torque back on at the taught pose",
+            required=False, default=False, option=True)), check=_teach_check),
     Command("shutdown", "stop as on SIGTERM: ramp to rest, torque as configured, exit"),
 )
 BY_NAME: dict[str, Command] = {c.name: c for c in COMMANDS}

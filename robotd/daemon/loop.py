@@ -32,11 +32,11 @@ import numpy as np
 
 from robotd.bus.base import Bus, BusError, BusGone, Present
 from robotd.choreography import Choreography
-from robotd.daemon.clock import Clock
+from robotd.clock import Clock
 from robotd.daemon.notify import Notifier
 from robotd.daemon.paths import choreography_file, recording_file
 from robotd.daemon.stats import LoopStats
-from robotd.daemon.status import format_status
+from robotd.daemon.status import format_status, stream_view
 from robotd.daemon.worker import Background, ChoreographyLoader, Outcome
 from robotd.errors import UserError
 from robotd.limits import LIMITS
@@ -51,6 +51,8 @@ REOPEN_EVERY = 1.0  # s between attempts to reopen a vanished bus
 # The loop runs with a short GIL switch interval: a worker thread (building a loaded motion,
 # unpickling it) otherwise keeps the loop waiting up to 5 ms (the default) after each wake-up.
 SWITCH_INTERVAL = 0.0005  # s
+STATUS_PUBLISH = 0.05  # s between the snapshots the loop hands the socket thread …
+STREAM_PUBLISH = 1.0 / LIMITS.stream_rate_hz  # … and while a state-stream subscriber is on
 
 # Exit statuses of `Daemon.run` (and `robotd run`).
 EXIT_OK = 0  # stopped cleanly; torque as configured (stop.torque)
@@ -58,6 +60,7 @@ EXIT_INTERNAL = 1  # an internal error (logged with its traceback); the stop was
 EXIT_START = 2  # start-up failed (config, user or bus error): torque never went on
 EXIT_TORQUE_UNKNOWN = 3  # stopped, but the torque state is unknown or not as configured
 EXIT_NOT_SAVED = 4  # stopped with torque as configured, but a recording was not saved
+EXIT_FAULTED = 5  # `--duration` ran out while faulted: stopped, the choreography not finished
 
 PENDING = object()  # a command handler's return: its reply comes later (`Command.finish`)
 
@@ -124,6 +127,16 @@ class Ramp:
     what: str
 
 
+@dataclass
+class _Began:
+    """Where the running choreography began: what its end is measured against."""
+
+    clock: float  # s, the daemon's clock: the deadline of the tick it began in
+    overruns: int
+    ticks: int
+    interrupted: bool = False  # a pause, hold or fault since
+
+
 class Daemon:
     def __init__(self, robot: Robot, bus: Bus, choreography: Choreography,
                  rate_hz: float | None = None, duration: float | None = None,
@@ -150,13 +163,28 @@ class Daemon:
         self.goals = np.clip(robot.q0[self.idx_q], self.lower, self.upper)
         self.goals_valid = False  # no goal written yet
         self.present: Present | None = None
-        self.last_seen = {j.id: 0.0 for j in self.joints}
+        # the bus's key of each servo, in joints order: its id, or bus index × 256 + id where
+        # the same id is on two buses (`MultiBus.ids`)
+        self.servo_keys = list(getattr(bus, "ids", [j.id for j in self.joints]))
+        self.last_seen = dict.fromkeys(self.servo_keys, 0.0)
         self.read_pending = False
         self.bus_open = False
         self.torque_on = False
         self.ramp: Ramp | None = None
         self.commands: queue.Queue[Command] = queue.Queue(LIMITS.command_queue)
         self.stats = LoopStats(self.period)
+        self._lost_logged = -math.inf  # when a stall's lost time was last logged
+        self.stream_wanted = False  # a state-stream subscriber is connected (the server says)
+        self._deadline = 0.0  # the clock time the current tick was due at
+        self._taught: list[int] = []  # servo-joint indices freed by `teach` (torque off)
+        self._started_at: float | None = None  # clock time the motion first started
+        self._ended_faulted = False  # `--duration` ran out while faulted (EXIT_FAULTED)
+        # the network's publisher asks for snapshots at least this often [s] (None: the status's)
+        self.snapshot_every: float | None = None
+        self._idx_v = np.array([j.idx_v for j in self.joints], dtype=int)
+        self.bus_plan: list = []  # BusTiming per bus (`_plan_buses`, at start-up)
+        # when the running choreography began; None once its end was reached and logged
+        self._began: _Began | None = None
         # Files a client names stay inside these (robotd.daemon.paths).
         self.choreography_dir = Path(choreography_dir or self.cfg.files.choreographies)
         self.recording_dir = Path(recording_dir or self.cfg.files.recordings)
@@ -305,6 +333,9 @@ class Daemon:
 
     def _start_motion(self) -> None:
         self.state = "running"
+        if self._started_at is None:
+            self._started_at = self.clock.now()
+        self._began = _Began(self._deadline, self.stats.overruns, self.stats.ticks)
         if not self._ready_sent:
             self.notifier.ready(self._status_line())
             self._ready_sent = True
@@ -326,7 +357,30 @@ class Daemon:
         assert self.motion is not None
         return self.motion.goal[self._servo_k]
 
+    def _plan_buses(self) -> None:
+        """Each bus's time per tick at this rate (`Bus.plan`: protocol, baud rate, servo count,
+        return delay; reads spread over ticks where a whole read does not fit), announced in
+        one line per bus and one for the rate the loop will hold; a rate no plan holds is a
+        BusError (one line: the highest rate that fits, and the remedies)."""
+        rate = 1.0 / self.period
+        # one read request every `read_every` ticks: each servo's reads are that much further
+        # apart than the plan's ticks
+        self.bus_plan = self.bus.plan(rate, self.cfg.fault.reply_window / self.cfg.read_every)
+        for t in self.bus_plan:
+            spread = f", each servo read every {t.read_spread} ticks" if t.read_spread > 1 else ""
+            log.info("bus %s: %d servo(s), Protocol %g at %d bit/s, %s%s: %.2f ms a tick "
+                     "(%.0f %% of the period; holds up to %.0f Hz)", t.name, t.servos,
+                     t.protocol, t.baudrate, t.method, spread, 1e3 * t.tick_seconds,
+                     100.0 * t.tick_seconds * rate, t.max_rate_hz)
+        log.info("loop rate %g Hz", rate)
+
     def run(self) -> int:
+        try:
+            self._plan_buses()
+        except BusError as exc:
+            for line in exc.lines:
+                log.error("%s", line)
+            return EXIT_START
         # The motion is built before the start-up ramp, which ends at its first goals (the
         # initial pose, with the lead that holds it still), and the start-up objects are frozen
         # out of the collector before the loop's first tick.
@@ -364,6 +418,7 @@ class Daemon:
     def _loop(self) -> None:
         clock = self.clock
         next_deadline = clock.now()
+        dt = self.period  # the time this tick stands for: its period, and the skipped ones'
         while not self._exit:
             clock.wait_until(next_deadline)
             start = clock.now()
@@ -371,8 +426,9 @@ class Daemon:
             self.stats.jitter.add(start - next_deadline)
             self.stats.starts.add(start)
             self.stats.ticks += 1
+            self._deadline = next_deadline
             try:
-                self._tick(start)
+                self._tick(start, dt)
             except Exception:  # noqa: BLE001 - a bug never leaves the robot without a stop
                 if self.state in ("stopping", "stopped"):
                     raise  # the stop itself failed: run() turns torque off at once
@@ -382,12 +438,29 @@ class Daemon:
             self.stats.work.add(time.perf_counter() - work_start)
             next_deadline += self.period
             late = clock.now() - next_deadline
-            if late > 0:  # a whole tick missed: skip ahead, never burst to catch up
-                skipped = int(late // self.period) + 1
+            dt = self.period
+            if late > 0:  # a whole tick missed: skip ahead, never burst to catch up; the next
+                skipped = int(late // self.period) + 1  # tick steps the motion by their time
                 self.stats.overruns += skipped
                 next_deadline += skipped * self.period
+                dt = self._catch_up((1 + skipped) * self.period)
             if self._tick_index % 200 == 0:
                 gc.collect(0)
+
+    def _catch_up(self, elapsed: float) -> float:
+        """The step the next tick makes after an overrun: the time since the last tick (so the
+        choreography keeps the clock's pace), at most `LIMITS.catch_up_seconds`; the rest of a
+        longer stall is lost (logged, at most once a second)."""
+        if elapsed <= LIMITS.catch_up_seconds:
+            return elapsed
+        self.stats.lost_seconds += elapsed - LIMITS.catch_up_seconds
+        now = self.clock.now()
+        if now >= self._lost_logged + 1.0:
+            self._lost_logged = now
+            log.warning("the loop stalled for %.0f ms: the choreography lost %.0f ms (%.2f s "
+                        "in all)", 1e3 * elapsed, 1e3 * (elapsed - LIMITS.catch_up_seconds),
+                        self.stats.lost_seconds)
+        return LIMITS.catch_up_seconds
 
     def _emergency_stop(self) -> None:
         """The loop itself failed: no ramp is possible; torque as configured, at once."""
@@ -417,9 +490,11 @@ class Daemon:
         if self._lost_recordings:
             log.error("not saved: %s", ", ".join(self._lost_recordings))
             return EXIT_NOT_SAVED
+        if self._ended_faulted:
+            return EXIT_FAULTED
         return EXIT_OK
 
-    def _tick(self, now: float) -> None:
+    def _tick(self, now: float, dt: float | None = None) -> None:
         """Outcomes of work done beside the loop, commands, the state's step (the solve, then
         one Sync Write), the answer to the read sent last tick, the next read. The answer is
         collected only after the solve, so it has a whole tick to arrive instead of stalling
@@ -432,7 +507,7 @@ class Daemon:
             if self.state not in ("stopping", "stopped"):
                 self._begin_stop()
         try:
-            self._step(now)
+            self._step(now, self.period if dt is None else dt)
         except BusError as exc:
             self._bus_error(exc)
         if self.read_pending and self.bus_open:
@@ -454,14 +529,16 @@ class Daemon:
             self._bus_error(exc)
         self._publish(now)
 
-    def _step(self, now: float) -> None:
+    def _step(self, now: float, dt: float) -> None:
         state = self.state
         if state == "ramping" or (state == "stopping" and self.ramp is not None):
             self._ramp_step(now)
         elif state in ("running", "paused"):
-            self._run_step()  # paused: the solver keeps the body balanced, its clock stopped
+            self._run_step(dt)  # paused: the solver keeps the body balanced, its clock stopped
         elif state == "holding":
             self._write(self.goals)
+        elif state == "teaching":
+            self._teach_step()
         elif state == "faulted":
             self._faulted_step(now)
         elif state == "stopping":
@@ -482,12 +559,14 @@ class Daemon:
             self._fault(f"{ramp.what} ramp did not finish within "
                         f"{self.cfg.start.ramp_timeout:g} s")
 
-    def _run_step(self) -> None:
+    def _run_step(self, dt: float) -> None:
+        """One solve and integration over `dt` (the period, or after an overrun the time since
+        the last tick: the choreography advances with the clock, never slower)."""
         motion = self.motion
         assert motion is not None
         t0 = time.perf_counter()
         try:
-            tick = motion.step()
+            tick = motion.step(dt)
         except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
             self._solver_failed = True
             self._fault(f"the solver failed ({type(exc).__name__}: {exc}); the last valid "
@@ -511,6 +590,16 @@ class Daemon:
         for observe in self.tick_observers:
             observe(tick, self._rec_q, self._rec_v)
         self._rec_q, self._rec_v = motion.q.copy(), motion.v.copy()
+        if self._began is not None and motion.t >= motion.choreography.duration - 1e-9:
+            began = self._began
+            took = self.clock.now() - began.clock
+            ticks = self.stats.ticks - began.ticks
+            log.info("%s: %.3f s of choreography in %.3f s of clock time, %d ticks (%.2f Hz; "
+                     "%d overruns, %.0f ms lost to stalls%s)", motion.choreography.name,
+                     motion.t, took, ticks, ticks / took if took > 0 else math.nan,
+                     self.stats.overruns - began.overruns, 1e3 * self.stats.lost_seconds,
+                     ", with an interruption (pause, hold or fault)" if began.interrupted else "")
+            self._began = None
         if self.duration is not None and motion.t >= self.duration - 1e-6 * self.period:
             log.info("duration of %g s reached", self.duration)
             self.request_stop()
@@ -542,7 +631,7 @@ class Daemon:
                             f"{', '.join(errors) or 'alert'}")
 
     def _check_servos(self, now: float) -> None:
-        if self.state not in ("running", "paused", "holding", "ramping"):
+        if self.state not in ("running", "paused", "holding", "ramping", "teaching"):
             return
         window = self.cfg.fault.reply_window
         silent = [i for i, t in self.last_seen.items() if t and now - t > window]
@@ -550,14 +639,21 @@ class Daemon:
             names = ", ".join(f"{i} ({self._joint_name(i)})" for i in silent)
             self._fault(f"no reply from servo {names} for more than {1e3 * window:.0f} ms")
 
-    def _joint_name(self, dxl_id: int) -> str:
-        return next((j.name for j in self.joints if j.id == dxl_id), "?")
+    def _joint_name(self, key: int) -> str:
+        if key in self.servo_keys:
+            return self.joints[self.servo_keys.index(key)].name
+        return "?"
 
     def _fault(self, reason: str) -> None:
         if self.state == "faulted":
             return
         log.error("fault: %s", reason)
+        if self.state == "teaching":
+            self._take_taught_pose()  # a resume ramps to it; the freed joints stay torque off
+            self._taught = []
         self.state = "faulted"
+        if self._began is not None:
+            self._began.interrupted = True
         self.reason = reason
         self.ramp = None
         if self.cfg.fault.action == "torque_off" and self.bus_open:
@@ -570,7 +666,7 @@ class Daemon:
     def _bus_error(self, exc: BusError) -> None:
         if isinstance(exc, BusGone):
             if self.bus_open:
-                self.bus.close()
+                self.bus.close_gone()  # of several buses, only the one that vanished
             self.bus_open = False
             self.read_pending = False
             self._fault(f"bus gone: {exc}; reopening every {REOPEN_EVERY:g} s")
@@ -579,6 +675,13 @@ class Daemon:
             self._fault(str(exc))
 
     def _faulted_step(self, now: float) -> None:
+        if self.duration is not None and self._started_at is not None and \
+                now - self._started_at > self.duration and not self._ended_faulted:
+            # a bounded run (`--duration`) never waits for an operator's `resume` for ever
+            log.error("the run's --duration of %g s passed while faulted (%s): stopping",
+                      self.duration, self.reason)
+            self._ended_faulted = True
+            self.request_stop()
         if not self.bus_open:
             if now >= self._next_reopen:
                 self._next_reopen = now + REOPEN_EVERY
@@ -610,6 +713,11 @@ class Daemon:
         log.info("stopping (%s)", self.cfg.stop.action)
         self.notifier.stopping()
         previous = self.state
+        if previous == "teaching":  # a person may be holding the freed limb: it stays limp
+            log.warning("stopping while teaching: %s keep their torque off",
+                        ", ".join(self.joints[k].name for k in self._taught))
+            self._take_taught_pose()
+            self._taught = []
         self.state = "stopping"
         self._stop_deadline = self.clock.now() + self.cfg.stop.timeout
         if self._rec is not None:  # finished by the writer while the stop ramp runs
@@ -659,10 +767,9 @@ class Daemon:
                 log.info("%s: stopping", why)
 
     def _shutdown_bus(self) -> None:
-        if self.bus_open:
-            with contextlib.suppress(BusError):
-                self.bus.close()
-            self.bus_open = False
+        with contextlib.suppress(BusError):  # idempotent: a bus of several may be half open
+            self.bus.close()
+        self.bus_open = False
 
     # --- commands ---------------------------------------------------------------------------
     def _commands(self) -> None:
@@ -770,6 +877,9 @@ class Daemon:
         self.motion = new
         self.choreography = new.choreography
         self._rec_q, self._rec_v = new.q.copy(), new.v.copy()
+        # swapped in before this tick's step: as if it began a tick ago
+        self._began = _Began(self._deadline - self.period, self.stats.overruns,
+                             self.stats.ticks - 1, new.paused)
 
     def _cmd_pause(self) -> dict:
         if self.state != "running":
@@ -777,15 +887,23 @@ class Daemon:
         assert self.motion is not None
         self.motion.pause()
         self.state = "paused"
+        if self._began is not None:
+            self._began.interrupted = True
         return {"ok": True, "state": self.state}
 
     def _cmd_hold(self) -> dict:
+        if self.state == "teaching":
+            self._end_teach("hold")
         if self.state not in ("running", "paused"):
             raise UserError(f"cannot hold while {self.state}")
         self.state = "holding"
+        if self._began is not None:
+            self._began.interrupted = True
         return {"ok": True, "state": self.state}
 
     def _cmd_resume(self) -> dict:
+        if self.state == "teaching":
+            self._end_teach("resume")
         if self.state in ("paused", "holding"):
             self._resume_motion()
         elif self.state == "faulted":
@@ -809,6 +927,106 @@ class Daemon:
         self.bus.reboot(id)
         return {"ok": True, "id": id, "hardware_error": self.bus.hardware_error(id),
                 "state": self.state}
+
+    # --- teaching by hand -------------------------------------------------------------------
+    def _cmd_teach(self, joints: list[str] | None = None, end: bool = False) -> dict:
+        """Torque off on `joints` and every joint they carry, so a person can pose them; the
+        choreography pauses (the solver keeps balancing the rest) and their goals follow their
+        present angles, so nothing jumps when the torque comes back. Refused for a limb that
+        carries an active contact (the robot stands on it). `end`: back to paused at the taught
+        pose (`_end_teach`); `hold`, `resume`, a stop or a fault end it too."""
+        if end:
+            if self.state != "teaching":
+                raise UserError(f"teach --end: not teaching (state {self.state})")
+            self._end_teach("teach --end")
+            return {"ok": True, "state": self.state}
+        if self.state not in ("running", "paused", "holding"):
+            raise UserError(f"cannot teach while {self.state} (only running, paused or holding)")
+        assert self.motion is not None and joints
+        freed = self._teach_joints(joints)
+        if self.state == "running":
+            self.motion.pause()
+        keys = [self.servo_keys[k] for k in freed]
+        self.bus.torque(False, keys)
+        self._taught = freed
+        self.state = "teaching"
+        if self._began is not None:
+            self._began.interrupted = True
+        names = [self.joints[k].name for k in freed]
+        log.info("teaching %s: torque off", ", ".join(names))
+        return {"ok": True, "state": self.state, "joints": names}
+
+    def _teach_joints(self, names: list[str]) -> list[int]:
+        """Servo-joint indices of `names` and of every joint below them; UserError (one line)
+        for an unknown or passive name and for a limb carrying an active contact."""
+        from robotd.names import expected_name
+
+        model = self.robot.model
+        mine = {j.name: k for k, j in enumerate(self.joints)}
+        freed: set[int] = set()
+        for name in names:
+            if name not in mine:
+                raise UserError(f"teach: no servo joint {name!r} "
+                                f"({expected_name('a joint with a servo', name, mine)})")
+            jid = model.getJointId(name)
+            below = {model.names[i] for i in model.subtrees[jid]}
+            freed |= {k for n, k in mine.items() if n in below}
+            assert self.motion is not None
+            for c in self.motion.contacts.values():
+                frame = model.frames[c.contact.frame_id]
+                if model.names[frame.parentJoint] in below:
+                    raise UserError(f"teach: {name} carries the active contact {c.contact.name} "
+                                    f"(the robot stands on it): free only limbs with no contact")
+        return sorted(freed)
+
+    def _teach_step(self) -> None:
+        """The freed joints' goals follow their present angles (clamped into the ranges, as
+        every goal); the others hold theirs."""
+        goals = self.goals.copy()
+        p = self.present.positions if self.present is not None else None
+        if p is not None:
+            for k in self._taught:
+                if math.isfinite(p[k]):
+                    goals[k] = p[k]
+        self._write(goals)
+
+    def _take_taught_pose(self) -> None:
+        """The motion continues from the taught pose: the freed joints' angles where they are
+        (within their ranges), at rest, their servos' lead zero (it builds up again at its rate
+        limit), every track's target held where it now is (`Motion.recover`), paused."""
+        m = self.motion
+        p = self.present.positions if self.present is not None else None
+        if m is None or p is None:
+            return
+        for k in self._taught:
+            if math.isfinite(p[k]):
+                m.q[self.idx_q[k]] = min(max(p[k], self.lower[k]), self.upper[k])
+                m.compliance.lead[self._servo_k[k]] = 0.0
+        m.recover()
+        m.pause()
+
+    def _end_teach(self, why: str) -> None:
+        """Torque back on at the taught pose (goal = present first: nothing jumps), paused there.
+        Refused while a freed joint is outside its range (it would be pulled back at once)."""
+        from robotd.bus.goals import START_TOLERANCE
+
+        p = self.present.positions if self.present is not None else None
+        if p is None:
+            raise UserError(f"{why}: no present angles read yet; try again")
+        out = [k for k in self._taught if not (self.lower[k] - START_TOLERANCE <= p[k]
+                                               <= self.upper[k] + START_TOLERANCE)]
+        if out:
+            where = ", ".join(f"{self.joints[k].name} at {p[k]:.3f} rad (range "
+                              f"[{self.lower[k]:g}, {self.upper[k]:g}])" for k in out)
+            raise UserError(f"{why}: move {where} back inside its range first")
+        self._teach_step()  # goal = present for the freed joints
+        self._take_taught_pose()
+        self.bus.torque(True, [self.servo_keys[k] for k in self._taught])
+        names = [self.joints[k].name for k in self._taught]
+        self._taught = []
+        self.state = "paused"
+        log.info("%s: teaching ends; torque on again for %s, paused at the taught pose", why,
+                 ", ".join(names))
 
     def _cmd_torque(self, on: bool) -> dict:
         if on:
@@ -975,7 +1193,10 @@ class Daemon:
         """Hand a snapshot to the socket thread (every 50 ms); the socket thread formats it.
         Cheap, and nothing in it is shared with the loop: copies or immutable values (a
         Present is made anew by each read and never changed)."""
-        if now - self._last_status < 0.05 and self.state == self._snapshot.get("state"):
+        every = STREAM_PUBLISH if self.stream_wanted else STATUS_PUBLISH
+        if self.snapshot_every is not None:
+            every = min(every, self.snapshot_every)
+        if now - self._last_status < every and self.state == self._snapshot.get("state"):
             return
         self._last_status = now
         sol = self.solution
@@ -987,14 +1208,23 @@ class Daemon:
                     "stats": self.stats.snapshot(), "solution": view, "present": self.present,
                     "goals": self.goals.copy(), "torques": self.torques.copy(),
                     "planned": self.planned.copy(),
-                    "last_seen": dict(self.last_seen),
+                    "last_seen": dict(self.last_seen), "keys": self.servo_keys,
                     "t": None if self.motion is None else self.motion.t,
                     "corrected": self.corrected, "invalid": self.invalid,
                     "torque": self.torque_on,
                     "recording": None if rec is None else rec.name,
                     "recorded_ticks": None if rec is None else rec.recorder.ticks,
                     "loading": self._loading,
-                    "choreography": self.choreography.name}
+                    "choreography": self.choreography.name, "solver": self.params.solver,
+                    # the base's pose [x y z qx qy qz qw] and the planned joint velocities
+                    # (`joints` order), for the network's tf and joint_states
+                    "base": None if self.motion is None or self.robot.fixed_base else
+                    tuple(float(x) for x in self.motion.q[:7]),
+                    "planned_velocities": None if self.motion is None else
+                    self.motion.v[self._idx_v].copy(),
+                    # the state stream's part (figure, targets, support), only while subscribed
+                    "stream": stream_view(self.motion, sol)
+                    if self.stream_wanted and self.motion is not None else None}
         with self._status_lock:
             self._snapshot = snapshot
         if self.notifier.watchdog_interval and now - self._last_watchdog >= \

@@ -16,9 +16,11 @@ import os
 import signal
 from pathlib import Path
 
+from robotd.bus.base import Bus
 from robotd.cli_common import choreography_for, need_mujoco
+from robotd.config.load import bus_specs
 from robotd.errors import UserError
-from robotd.model.robot import load_robot
+from robotd.model.robot import Robot, load_robot
 
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP, signal.SIGQUIT)
 
@@ -44,8 +46,29 @@ def install_signal_handlers(request_stop) -> None:
         signal.signal(sig, handler)
 
 
-def run(args: argparse.Namespace) -> int:
+def build_bus(robot: Robot, ports: list[str] | str | None = None) -> tuple[Bus, str]:
+    """The robot's bus and a phrase saying where it is: one DynamixelBus for a one-bus config
+    (exactly as ever), a MultiBus over one DynamixelBus per bus for `buses:`. `ports`: the
+    `--port` values (NAME=PATH, or PATH for the only bus) in place of the config's."""
     from robotd.bus.dynamixel import DynamixelBus
+    from robotd.bus.multi import MultiBus, port_overrides
+
+    specs = bus_specs(robot.config)
+    chosen = port_overrides([ports] if isinstance(ports, str) else ports, list(specs))
+    buses = {}
+    for name, spec in specs.items():
+        joints = [j for j in robot.joints if j.bus == name]
+        buses[name] = DynamixelBus(joints, chosen.get(name, spec.port), spec.baudrate,
+                                   spec.protocol, spec.return_delay, spec.latency_timer,
+                                   name=name)
+    if robot.config.buses is None:
+        (name, bus), = buses.items()
+        return bus, f"{bus.port_name} at {bus.baudrate} bit/s"
+    where = ", ".join(f"{n} ({b.port_name} at {b.baudrate} bit/s)" for n, b in buses.items())
+    return MultiBus(buses, robot.joints), f"{len(buses)} buses: {where}"
+
+
+def run(args: argparse.Namespace) -> int:
     from robotd.daemon import Daemon
     from robotd.daemon.logs import setup
     from robotd.daemon.server import ControlServer
@@ -66,7 +89,6 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:  # not fatal: `record start` says so when it is used
         log.warning("recording directory %s: %s (record start will fail)", recording_dir,
                     exc.strerror or exc)
-    b = robot.config.bus
     if args.sim:
         if args.port:
             raise UserError("--port: not with --sim (the simulated robot has no port)")
@@ -74,20 +96,29 @@ def run(args: argparse.Namespace) -> int:
         from robotd.bus.sim import SimBus
 
         bus = SimBus(robot)
+        where = f"the simulated robot ({bus.world.source})"
     else:
-        bus = DynamixelBus(robot.joints, args.port or b.port, b.baudrate, b.protocol,
-                           b.return_delay, b.latency_timer)
+        bus, where = build_bus(robot, args.port)
     daemon = Daemon(robot, bus, choreo, args.rate, args.duration,
                     choreography_dir=choreography_dir, recording_dir=recording_dir)
     install_signal_handlers(daemon.request_stop)
     server = ControlServer(daemon, args.socket or robot.config.control.socket)
     server.start()
-    where = (f"the simulated robot ({bus.world.source})" if args.sim else
-             f"{args.port or b.port} at {b.baudrate} bit/s")
+    network = None
+    if robot.config.network.enabled:  # off: robotd.network (and zenoh) never imported
+        from robotd.network.node import open_network
+
+        try:
+            network = open_network(daemon, robot)
+        except BaseException:
+            server.stop()
+            raise
     log.info("robotd %s: %s, %d servos on %s, socket %s", __import__("robotd").__version__,
              robot.name, len(bus.joints), where, server.path)
     log.info("choreographies from %s, recordings into %s", choreography_dir, recording_dir)
     try:
         return daemon.run()
     finally:
+        if network is not None:
+            network.stop()
         server.stop()

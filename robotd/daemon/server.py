@@ -40,7 +40,7 @@ import numpy as np
 
 from robotd.daemon import commands
 from robotd.daemon.commands import RequestError
-from robotd.daemon.status import format_body, snapshot_age
+from robotd.daemon.status import format_body, format_stream, snapshot_age
 from robotd.errors import UserError
 from robotd.limits import LIMITS, Limits
 
@@ -144,6 +144,9 @@ class _Conn:
     eof: bool = False
     closed: bool = False
     events: int = 0
+    stream_rate: float = 0.0  # a state-stream subscriber's frames per second (0: none)
+    stream_next: float = 0.0  # its next frame is due then (the server's clock)
+    stream_snap: object = None  # the snapshot of its last frame
 
     def line_pending(self) -> bool:
         return self.inbuf.find(b"\n", self.pos) >= 0
@@ -182,6 +185,10 @@ class ControlServer:
         self._fd_log = Throttled(logging.WARNING, limits.client_error_log_seconds, clock)
         self._repeat_log = Throttled(logging.ERROR, limits.client_error_log_seconds, clock)
         self.formatted = 0  # status snapshots formatted (at most one per snapshot)
+        self.stream_formatted = 0  # stream frames encoded (at most one per snapshot)
+        self.frames = 0  # stream frames queued to subscribers
+        self._stream_snap: dict | None = None
+        self._stream_line = b""
         self.requests = 0  # request lines answered or posted
 
     # --- life cycle -------------------------------------------------------------------------
@@ -290,6 +297,8 @@ class ControlServer:
         timeout = None
         if self._conns:
             timeout = self.limits.socket_tick_seconds
+        if self.subscribers:  # new snapshots are looked for at twice the fastest stream rate
+            timeout = min(timeout or 1.0, 0.5 / self.limits.stream_rate_hz)
         if not self._listening:
             timeout = min(timeout or self.limits.socket_tick_seconds,
                           max(0.0, self._accept_at - now))
@@ -312,6 +321,7 @@ class ControlServer:
                     self._close(what)
         self._replies()
         now = self.clock()
+        self._stream(now)
         if now >= self._next_sweep:
             self._next_sweep = now + self.limits.socket_tick_seconds
             self._sweep(now)
@@ -443,8 +453,9 @@ class ControlServer:
             self._client_error(message)
             self._queue(conn, error_line(message))
             return
-        if req.command.handler is None:  # status
-            self._queue(conn, self._status())
+        if req.command.handler is None:  # answered here: status, subscribe
+            self._queue(conn, self._subscribe(conn, req.args) if req.name == "subscribe"
+                        else self._status())
             return
         conn.seq += 1
         conn.in_flight = conn.seq
@@ -493,6 +504,63 @@ class ControlServer:
             b'"status_formatted": %d}}\n') % (
             b"null" if age.ms is None else repr(age.ms).encode(),
             b"true" if age.stalled else b"false", len(self._conns), self.requests, self.formatted)
+
+    # --- the state stream ---------------------------------------------------------------------
+    @property
+    def subscribers(self) -> int:
+        return sum(1 for c in self._conns.values() if c.stream_rate)
+
+    def _subscribe(self, conn: _Conn, args: dict) -> bytes:
+        """Make `conn` a subscriber (at most `LIMITS.stream_subscribers`); the reply names the
+        config and the joints the frames' lists follow."""
+        rate = float(args.get("rate", self.limits.stream_rate_hz))
+        if not conn.stream_rate and self.subscribers >= self.limits.stream_subscribers:
+            message = (f"subscribe: already {self.limits.stream_subscribers} subscribers (at most "
+                       f"{self.limits.stream_subscribers}: limits.stream_subscribers); try later")
+            self._client_error(message)
+            return error_line(message)
+        conn.stream_rate = rate
+        conn.stream_next = self.clock()
+        conn.stream_snap = None
+        robot = getattr(self.daemon, "robot", None)
+        reply = {"ok": True, "stream": "state", "rate": rate,
+                 "config": None if robot is None else str(Path(robot.path).resolve()),
+                 "robot": None if robot is None else robot.name,
+                 "joints": [j.name for j in self.daemon.joints]}
+        return json.dumps(reply).encode() + b"\n"
+
+    def _stream(self, now: float) -> None:
+        """A frame of the newest snapshot to every subscriber whose next frame is due and that
+        has not had this snapshot: encoded once per snapshot, the same bytes for all. A
+        subscriber that does not read is closed like any client (`reply_backlog_bytes`)."""
+        subs = [c for c in self._conns.values() if c.stream_rate]
+        d = self.daemon
+        d.stream_wanted = bool(subs)  # the loop adds the stream's part to its snapshots
+        if not subs:
+            return
+        with d._status_lock:
+            snap = d._snapshot
+        due = [c for c in subs if c.stream_snap is not snap and now >= c.stream_next]
+        if not due:
+            return
+        if snap is not self._stream_snap:
+            try:
+                line = json.dumps(format_stream(snap, d.joints), allow_nan=False).encode()
+            except Exception:  # noqa: BLE001 - a bad snapshot: no frame, logged once
+                self._internal("formatting the state stream")
+                self._stream_snap = snap
+                self._stream_line = b""
+                return
+            self._stream_snap, self._stream_line = snap, line + b"\n"
+            self.stream_formatted += 1
+        if not self._stream_line:
+            return
+        for c in due:
+            c.stream_snap = snap
+            # the next frame no earlier than one period after this one was due (no bursts)
+            c.stream_next = max(c.stream_next + 1.0 / c.stream_rate, now - 0.5 / c.stream_rate)
+            self.frames += 1
+            self._queue(c, self._stream_line)
 
     # --- writing ----------------------------------------------------------------------------
     def _queue(self, conn: _Conn, data: bytes) -> None:

@@ -40,6 +40,7 @@ class LoopStats:
         self.starts = Ring(512)  # monotonic tick starts, for the achieved rate
         self.overruns = 0  # ticks that began a whole period late (skipped, never bursted)
         self.ticks = 0
+        self.lost_seconds = 0.0  # choreography time lost to stalls beyond the catch-up step
 
     def snapshot(self) -> LoopStats:
         """A copy for another thread (the status): the loop goes on adding to its own rings
@@ -67,6 +68,7 @@ class LoopStats:
                 "jitter_p50_ms": ms(j50), "jitter_p99_ms": ms(j99),
                 "jitter_max_ms": ms(float(jit.max())) if len(jit) else None,
                 "overruns": self.overruns, "ticks": self.ticks,
+                "lost_ms": round(1e3 * self.lost_seconds, 1),
                 "solver_p50_ms": ms(s50), "solver_p99_ms": ms(s99),
                 "tick_work_p50_ms": ms(w50), "tick_work_p99_ms": ms(w99),
                 **{f"{name}_{q}_ms": ms(x) for name in ("write", "collect", "request")

@@ -32,7 +32,7 @@ def _round(x: object, digits: int) -> float | None:
 # additions, e.g. what is loading) is shown as it is.
 _FORMATTED = {"state", "reason", "now", "stats", "solution", "present", "goals", "torques",
               "planned", "last_seen", "t", "corrected", "invalid", "torque", "recording",
-              "choreography"}
+              "choreography", "stream"}
 
 
 def format_body(snapshot: dict, joints: Sequence) -> dict:
@@ -42,11 +42,12 @@ def format_body(snapshot: dict, joints: Sequence) -> dict:
         return {"state": snapshot.get("state", "starting"), "reason": snapshot.get("reason", "")}
     sol, present, now = snapshot["solution"], snapshot["present"], snapshot["now"]
     servos = []
-    for k, j in enumerate(joints):
-        st = present.servos.get(j.id) if present else None
-        seen = snapshot["last_seen"].get(j.id)
+    keys = snapshot.get("keys") or [j.id for j in joints]  # the bus's servo keys, joints order
+    for k, (j, key) in enumerate(zip(joints, keys, strict=True)):
+        st = present.servos.get(key) if present else None
+        seen = snapshot["last_seen"].get(key)
         servos.append({
-            "id": j.id, "joint": j.name,
+            "id": j.id, "joint": j.name, **({"bus": j.bus} if key != j.id else {}),
             "present": None if st is None or st.position is None else _round(st.position, 5),
             "goal": _round(snapshot["goals"][k], 5),
             "planned": _round(snapshot["planned"][k], 5),
@@ -60,7 +61,7 @@ def format_body(snapshot: dict, joints: Sequence) -> dict:
              (v is None or isinstance(v, bool | int | str) or
               (isinstance(v, float) and math.isfinite(v)))}
     return {"state": snapshot["state"], "reason": snapshot["reason"], **summary,
-            "choreography": snapshot["choreography"],
+            "choreography": snapshot["choreography"], "solver": snapshot.get("solver"),
             "t": _round(snapshot["t"], 4),
             "zmp": None if sol is None else [_round(x, 5) for x in sol.zmp],
             "zmp_margin": None if sol is None else _round(sol.zmp_margin, 5),
@@ -92,3 +93,128 @@ def format_status(snapshot: dict, joints: Sequence, now: float | None = None) ->
     `age_ms` and `stalled`."""
     age = snapshot_age(snapshot, time.monotonic() if now is None else now)
     return {**format_body(snapshot, joints), "age_ms": age.ms, "stalled": age.stalled}
+
+
+# --- the state stream (`subscribe`) -----------------------------------------------------------
+class TrackView(NamedTuple):
+    """A track's target as the studio needs it to place and drag its gizmo: `kind` (position,
+    orientation, pose, com, com_xy, posture), `value` its target now in track coordinates (what
+    `target` takes), `origin` what relative values are offsets from (positions in m; a
+    rotation as its rotation vector; None: absolute values)."""
+
+    name: str
+    kind: str
+    frame: int  # the tracked frame's index in the model (-1: the CoM or joints)
+    value: tuple[float, ...]
+    origin: tuple[float, ...] | None
+    balance: bool
+
+
+class StreamView(NamedTuple):
+    """What the loop adds to its snapshot for the stream (`stream_view`): copies, immutable."""
+
+    q: tuple[float, ...]  # the planned configuration, free-flyer first (x y z, quaternion)
+    com: tuple[float, ...]
+    capture_point: tuple[float, ...]
+    polygon: tuple[tuple[float, float], ...]
+    wrench: tuple[float, ...]  # [f; n] the contacts supply, world, about the origin
+    corrected: bool
+    failed: tuple[str, ...]
+    tracks: tuple[TrackView, ...]
+
+
+def _kind(track: object) -> str:
+    name = type(track).__name__
+    if name == "FramePoseTrack":
+        return "pose"
+    if name == "FrameOrientationTrack":
+        return "orientation" if getattr(track, "full", True) else "orientation_axes"
+    if name == "FramePositionTrack":
+        return "position"
+    if name == "ComTrack":
+        return "com_xy" if getattr(track, "dim", 3) == 2 else "com"
+    return "posture"
+
+
+def _origin(track: object, kind: str) -> tuple[float, ...] | None:
+    import numpy as np
+    import pinocchio as pin
+
+    if not getattr(track, "relative", False):
+        return None
+    if kind == "pose":
+        p, r = track.position.origin, track.orientation.origin  # type: ignore[attr-defined]
+        return None if p is None or r is None else \
+            tuple(float(x) for x in np.r_[p, pin.log3(r)])
+    origin = getattr(track, "origin", None)
+    if origin is None:
+        return None
+    if kind.startswith("orientation"):
+        return tuple(float(x) for x in pin.log3(origin))
+    return tuple(float(x) for x in np.asarray(origin).reshape(-1))
+
+
+def stream_view(motion: object, solution: object) -> StreamView:
+    """The stream's part of a snapshot, for the loop's `_publish` (bounded: one copy of q, the
+    polygon and the wrench, and per track one sample of its trajectory)."""
+    import numpy as np
+
+    m = motion
+    tracks = []
+    for tr in m.tracks:  # type: ignore[attr-defined]
+        kind = _kind(tr)
+        value = np.asarray(tr.trajectory.sample(m.t).value, dtype=float)  # type: ignore
+        tracks.append(TrackView(tr.name, kind, int(getattr(tr, "frame_id", -1)),
+                                tuple(float(x) for x in value), _origin(tr, kind),
+                                bool(getattr(tr, "balance", False))))
+    sol = solution
+    com = m.ws.kin.com()[0]  # type: ignore[attr-defined]
+    return StreamView(
+        tuple(float(x) for x in m.q), tuple(float(x) for x in com),  # type: ignore
+        () if sol is None else tuple(float(x) for x in sol.capture_point),  # type: ignore
+        () if sol is None else tuple((float(a), float(b)) for a, b in sol.polygon),  # type: ignore
+        () if sol is None else tuple(float(x) for x in sol.wrench),  # type: ignore
+        False if sol is None else bool(sol.corrected),  # type: ignore[attr-defined]
+        () if sol is None else tuple(sol.failed),  # type: ignore[attr-defined]
+        tuple(tracks))
+
+
+def _floats(xs: object, digits: int) -> list[float | None] | None:
+    if xs is None:
+        return None
+    return [_round(x, digits) for x in xs]  # type: ignore[attr-defined]
+
+
+def format_stream(snapshot: dict, joints: Sequence) -> dict:
+    """One frame of the state stream: the state, the planned, goal and present angles (joints
+    order), the ZMP and checks; with the loop's `stream` view also the whole configuration,
+    CoM, capture point, polygon, wrench and the tracks' targets."""
+    frame: dict = {"stream": "state", "state": snapshot.get("state", "starting"),
+                   "now": _round(snapshot.get("now"), 6)}
+    if "stats" not in snapshot:
+        return frame
+    present = snapshot["present"]
+    sol = snapshot["solution"]
+    frame.update(
+        t=_round(snapshot["t"], 6), planned=_floats(snapshot["planned"], 6),
+        goals=_floats(snapshot["goals"], 6),
+        present=[None if present is None or (st := present.servos.get(key)) is None
+                 or st.position is None else _round(st.position, 6)
+                 for key in (snapshot.get("keys") or [j.id for j in joints])],
+        zmp=None if sol is None else _floats(sol.zmp, 6),
+        zmp_margin=None if sol is None else _round(sol.zmp_margin, 6),
+        valid=None if sol is None else bool(sol.valid),
+        gave_way=None if sol is None else list(getattr(sol, "gave_way", ())),
+        torque=snapshot["torque"])
+    view = snapshot.get("stream")
+    if isinstance(view, StreamView):
+        frame.update(
+            q=_floats(view.q, 7), com=_floats(view.com, 6),
+            capture_point=_floats(view.capture_point, 6),
+            polygon=[_floats(p, 6) for p in view.polygon], wrench=_floats(view.wrench, 4),
+            corrected=view.corrected, failed=list(view.failed),
+            tracks=[{"name": tv.name, "kind": tv.kind, "frame": tv.frame,
+                     "value": _floats(tv.value, 7),
+                     "origin": None if tv.origin is None else _floats(tv.origin, 9),
+                     "balance": tv.balance} for tv in view.tracks])
+    return frame

@@ -1,5 +1,6 @@
 """What drives each joint, in SI units: the servo model's figures as a position actuator (gain,
-torque limit, back-EMF damping, rotor inertia, dry friction), with the config's overrides.
+torque limit, back-EMF damping, rotor inertia, dry friction) at the joint's configured servo
+gains, with the config's overrides.
 
 The simulation builds its actuators from these figures, and the goals lead the planned angles
 by the deflection these servos show under load (`robotd/compliance.py`): one source for both, so
@@ -25,10 +26,15 @@ class ActuatorFigures:
 
 
 def actuator_figures(robot: Robot, joint: Joint) -> ActuatorFigures:
-    """The servo model's figures (ServoModel.sim_kp, sim_damping, sim_armature) with the config's
-    `sim.actuator` overrides, and over those its `sim.joints` ones for this joint."""
+    """The servo model's figures with the joint's configured gains (`joints.<j>.gains`): kp is
+    the stiffness those gains give (ServoModel.stiffness: the factory sim_kp scaled by P / P
+    factory, or by the AX compliance), the torque limit the stall torque, so the error at which
+    the servo saturates is torque / kp; damping and armature as ServoModel.sim_damping and
+    sim_armature. The config's `sim.actuator` overrides win over these, and its `sim.joints`
+    ones for this joint over those."""
     servo, sim = joint.servo, robot.config.sim
-    values = {"kp": servo.sim_kp, "torque": servo.stall_torque_nm, "damping": servo.sim_damping,
+    values = {"kp": servo.stiffness(joint.gains), "torque": servo.stall_torque_nm,
+              "damping": servo.sim_damping,
               "armature": servo.sim_armature, "frictionloss": 0.0075 * servo.stall_torque_nm}
     for over in (sim.actuator, sim.joints.get(joint.name)):
         if over is not None:

@@ -8,10 +8,12 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from robotd.bus.servo_model import ServoModel
-from robotd.config.load import LoadedConfig, load_config
+from robotd.config.load import LoadedConfig, joint_bus, load_config
 from robotd.config.schema import RobotConfig
 from robotd.model.build import build_model
+from robotd.model.stance import check_soles
+from robotd.names import did_you_mean, expected_name
+from robotd.servos.model import ServoModel
 from robotd.yamlio import Source
 
 _FRAME_PREFERENCE = (pin.FrameType.OP_FRAME, pin.FrameType.BODY, pin.FrameType.JOINT,
@@ -32,6 +34,8 @@ class Joint:
     id: int | None
     direction: int = 1
     offset: float = 0.0
+    bus: str = "bus"  # the name of the bus its servo is on (`joints.<j>.bus`, or the only one)
+    gains: dict[str, int] = field(default_factory=dict)  # `joints.<j>.gains` (empty: factory)
 
 
 @dataclass(frozen=True)
@@ -85,6 +89,16 @@ def sole_corners(data: pin.Data, contact: Contact) -> np.ndarray:
     return contact.corners @ placement.rotation.T + placement.translation
 
 
+def frame_names(model: pin.Model) -> list[str]:
+    """The names a contact or a track may target: operational frames and links (no joints)."""
+    keep = (pin.FrameType.OP_FRAME, pin.FrameType.BODY)
+    return list(dict.fromkeys(f.name for f in model.frames if f.type in keep))
+
+
+def _link_names(model: pin.Model) -> list[str]:
+    return [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+
+
 def find_frame(model: pin.Model, name: str) -> int:
     """Frame id by name, preferring operational and body frames over joint frames; -1 if none."""
     for ftype in _FRAME_PREFERENCE:
@@ -113,11 +127,11 @@ def _assemble(loaded: LoadedConfig, model: pin.Model) -> Robot | None:
     for name in cfg.joints:
         if name not in by_name:
             src.problem(("joints", name), "no such joint in the model", name,
-                        "one of " + ", ".join(by_name))
+                        "one of " + ", ".join(by_name) + did_you_mean(name, by_name))
     for i, name in enumerate(cfg.passive):
         if name not in by_name:
             src.problem(("passive", i), "no such joint in the model", name,
-                        "one of " + ", ".join(by_name))
+                        "one of " + ", ".join(by_name) + did_you_mean(name, by_name))
     for name, jid in by_name.items():
         jm = model.joints[jid]
         if jm.nq != 1 or jm.nv != 1:
@@ -145,7 +159,8 @@ def _assemble(loaded: LoadedConfig, model: pin.Model) -> Robot | None:
         vmax = spec.max_velocity if spec.max_velocity is not None else (
             servo.max_speed if servo is not None else float(model.velocityLimit[jm.idx_v]))
         joints.append(Joint(name, jm.idx_q, jm.idx_v, lo, hi, vmax, servo, spec.id,
-                            spec.direction, spec.offset))
+                            spec.direction, spec.offset, bus=joint_bus(cfg, spec),
+                            gains=dict(spec.gains)))
     joints.sort(key=lambda j: j.idx_v)
 
     for name, frame in cfg.frames.items():
@@ -159,7 +174,7 @@ def _assemble(loaded: LoadedConfig, model: pin.Model) -> Robot | None:
         parent = find_frame(model, frame.parent)
         if parent < 0 or model.frames[parent].type != pin.FrameType.BODY:
             src.problem(path + ("parent",), "no such link in the model", frame.parent,
-                        "a link name")
+                        expected_name("a link name", frame.parent, _link_names(model)))
             continue
         pf = model.frames[parent]
         placement = pf.placement * pin.SE3(pin.rpy.rpyToMatrix(np.array(frame.rpy)),
@@ -172,9 +187,12 @@ def _assemble(loaded: LoadedConfig, model: pin.Model) -> Robot | None:
         if spec.frame is None:
             continue
         fid = find_frame(model, spec.frame)
+        if fid < 0 and src.has_problem(("frames", spec.frame)):
+            continue  # the frame's own entry has a problem, already reported
         if fid < 0:
             src.problem(("contacts", name, "frame"), "no such frame", spec.frame,
-                        "a link or a frame defined under `frames`")
+                        expected_name("a link or a frame defined under `frames`", spec.frame,
+                                      frame_names(model)))
             continue
         if name in loaded.polygons:
             contacts.append(Contact(name, spec.frame, fid, loaded.polygons[name], spec.mu,
@@ -187,6 +205,9 @@ def _assemble(loaded: LoadedConfig, model: pin.Model) -> Robot | None:
     if len(src.problems) > start_problems or q0 is None:
         return None
     if not _mass_ok(model, q0, free, src):
+        return None
+    # (after any other problem the initial pose may not be the one meant: soles not judged)
+    if free and not src.problems and not check_soles(model, q0, contacts, cfg, src):
         return None
     return Robot(cfg.name, src.path, cfg, model, joints, passive, contacts, q0, not free)
 
@@ -225,7 +246,8 @@ def _initial_pose(loaded: LoadedConfig, model: pin.Model, joints: list[Joint],
         if j is None and name in cfg.joints:
             continue  # the joint's own entry has a problem, already reported
         if j is None:
-            src.problem(path, "not an actuated joint", name, "a name under `joints`")
+            src.problem(path, "not an actuated joint", name,
+                        expected_name("a name under `joints`", name, cfg.joints))
         elif not j.lower <= angle <= j.upper:
             src.problem(path, "outside the joint's range", angle,
                         f"within [{j.lower:g}, {j.upper:g}] rad")
@@ -238,7 +260,8 @@ def _initial_pose(loaded: LoadedConfig, model: pin.Model, joints: list[Joint],
         if j is None and name in cfg.joints:
             continue  # the joint's own entry has a problem, already reported
         if j is None:
-            src.problem(path, "not an actuated joint", name, "a name under `joints`")
+            src.problem(path, "not an actuated joint", name,
+                        expected_name("a name under `joints`", name, cfg.joints))
         elif not j.lower <= angle <= j.upper:
             src.problem(path, "outside the joint's range", angle,
                         f"within [{j.lower:g}, {j.upper:g}] rad")

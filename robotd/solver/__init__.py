@@ -2,8 +2,10 @@
 
 from robotd.solver.integrate import integrate
 from robotd.solver.kinematics import Kinematics
-from robotd.solver.solve import Solution, SolverParams, State, Workspace, solve
+from robotd.solver.params import SolverParams
+from robotd.solver.solve import Solution, State, solve
 from robotd.solver.trajectory import Sample, Trajectory
+from robotd.solver.workspace import Workspace
 
 __all__ = ["Kinematics", "Sample", "Solution", "SolverParams", "State", "Trajectory",
            "Workspace", "integrate", "solve"]

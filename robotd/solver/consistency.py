@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
+from robotd.checks import Check
 from robotd.geometry import convex_hull
 
 GRAVITY = 9.81
@@ -95,15 +97,15 @@ def clamp_into(poly: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class Check:
-    """Diagnostics of one consistency check."""
+class CheckResult:
+    """Diagnostics of one consistency check (`check`)."""
 
     wrench: np.ndarray  # (f, n) world frame, about the world origin
     zmp: np.ndarray  # (2,)
     zmp_margin: float  # m inside the support polygon (negative: outside)
     capture_point: np.ndarray  # (2,)
     capture_margin: float
-    failed: list[str]
+    failed: list[Check]  # in the order of `Check`
 
     @property
     def valid(self) -> bool:
@@ -204,7 +206,8 @@ def yaw_capacity(mu: float, fz: float, polygon: np.ndarray, p) -> float:
 
 def check(wrench: np.ndarray, polygon: np.ndarray, mu: float, com: np.ndarray,
           vcom: np.ndarray, capture_margin: float, z0: float = 0.0,
-          check_capture: bool = True, zmp_margin: float = 0.0) -> Check:
+          check_capture: bool = True, zmp_margin: float = 0.0, edges: list | None = None
+          ) -> CheckResult:
     """The three validity tests of eq. (8), the yaw friction test (beyond the paper: a twisting
     moment the soles cannot resist turns the robot on its feet), and two margins that are not
     validity but trigger the correction: the ZMP nearer the edge than `zmp_margin` ("margin": a
@@ -212,42 +215,52 @@ def check(wrench: np.ndarray, polygon: np.ndarray, mu: float, com: np.ndarray,
     viability margin ("capture": the capture point nearer than `capture_margin` to the edge of
     the polygon shrunk by `zmp_margin`, the ZMP's own region: measured from the polygon itself,
     with both margins 15 mm, the steering began only where the ZMP could no longer get ahead
-    of the capture point, and a CoM thrown at the toes ran away)."""
+    of the capture point, and a CoM thrown at the toes ran away). `edges`: the polygon's
+    (`polygon_edges`), when the caller has them already."""
     fx, fy, fz, nx, ny, nz = wrench.tolist()
     den = fz if abs(fz) > 1e-9 else 1e-9
     zx, zy = (-ny + z0 * fx) / den, (nx + z0 * fy) / den
     cx, cy, cz = com.tolist()
     omega = math.sqrt(GRAVITY / max(cz - z0, 1e-3))
     xx, xy = cx + float(vcom[0]) / omega, cy + float(vcom[1]) / omega
-    edges = polygon_edges(polygon) if len(polygon) >= 3 else []
+    if edges is None:
+        edges = polygon_edges(polygon) if len(polygon) >= 3 else []
     margin = signed_margin(polygon, (zx, zy), edges)
     xi_margin = signed_margin(polygon, (xx, xy), edges)
     zmp, xi = np.array([zx, zy]), np.array([xx, xy])
     failed = []
     if not fz > 0:
-        failed.append("pull")  # the ground can only push
+        failed.append(Check.PULL)  # the ground can only push
     if math.hypot(fx, fy) > mu * max(fz, 0.0):
-        failed.append("friction")
+        failed.append(Check.FRICTION)
     if margin < 0:
-        failed.append("zmp")
+        failed.append(Check.ZMP)
     else:
         yaw = abs(nz - (zx * fy - zy * fx))  # about the ZMP
         # The inscribed disc's capacity first, cheap; the region only when that is not enough.
         if yaw > mu * max(fz, 0.0) * (2.0 / 3.0) * margin and \
                 yaw > yaw_capacity(mu, fz, polygon, zmp):
-            failed.append("yaw")
+            failed.append(Check.YAW)
     if 0 <= margin < zmp_margin:
-        failed.append("margin")
+        failed.append(Check.MARGIN)
     if check_capture and xi_margin < zmp_margin + capture_margin:
-        failed.append("capture")
-    return Check(wrench, zmp, margin, xi, xi_margin, failed)
+        failed.append(Check.CAPTURE)
+    return CheckResult(wrench, zmp, margin, xi, xi_margin, failed)
 
 
-def admissible_wrench(chk: Check, polygon: np.ndarray, mu: float, mass: float, com: np.ndarray,
-                      *, zmp_margin: float, capture_target: float, capture_gain: float,
-                      z0: float = 0.0, fz_min_ratio: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+class Admissible(NamedTuple):
+    """The correction's target (`admissible_wrench`)."""
+
+    wrench: np.ndarray  # w* = (f, n), world frame, about the world origin
+    zmp: np.ndarray  # (2,) its ZMP p*
+
+
+def admissible_wrench(chk: CheckResult, polygon: np.ndarray, mu: float, mass: float,
+                      com: np.ndarray, *, zmp_margin: float, capture_target: float,
+                      capture_gain: float, z0: float = 0.0, fz_min_ratio: float = 0.2,
+                      edges: list | None = None) -> Admissible:
     """Section 3: an admissible contact wrench near the one the motion asked for, treating the
-    figure as one rigid body. Returns (w*, corrected ZMP) in world coordinates about the origin.
+    figure as one rigid body: w* and its ZMP, in world coordinates about the origin.
 
     - f_z is clamped from below (the ground must push at least `fz_min_ratio` m g);
     - the ZMP is pushed back into the polygon shrunk by `zmp_margin` (to the nearest point);
@@ -266,13 +279,14 @@ def admissible_wrench(chk: Check, polygon: np.ndarray, mu: float, mass: float, c
       tick, until it met its tilt limit and no correction fitted `max_acceleration` any more;
     - the tangential force is scaled into the friction cone (with a 10 % margin);
     - the yaw moment about the ZMP is kept, limited to 90 % of what friction resists there
-      (`yaw_capacity`)."""
+      (`yaw_capacity`).
+    `edges`: the polygon's (`polygon_edges`), when the caller has them already."""
     f, n = chk.wrench[:3].copy(), chk.wrench[3:].copy()
     p_old = chk.zmp
     tau_z = n[2] - (p_old[0] * f[1] - p_old[1] * f[0])
     fz = max(f[2], fz_min_ratio * mass * GRAVITY)
     inner = shrink(polygon, zmp_margin)
-    if "capture" in chk.failed:
+    if Check.CAPTURE in chk.failed:
         xi = chk.capture_point
         xi_ref = clamp_into(shrink(polygon, capture_target), xi)
         p = clamp_into(inner, xi + capture_gain * (xi - xi_ref))
@@ -287,10 +301,10 @@ def admissible_wrench(chk: Check, polygon: np.ndarray, mu: float, mass: float, c
     # The torsion radius is at least half p's distance to the edges (the region it is measured
     # on holds the disc of that radius, whose rim every corner is outside of): below that the
     # limit cannot bind, and the region need not be clipped.
-    if abs(tau_z) > 0.9 * mu * fz * 0.5 * max(signed_margin(polygon, p), 0.0):
+    if abs(tau_z) > 0.9 * mu * fz * 0.5 * max(signed_margin(polygon, p, edges), 0.0):
         tau_limit = 0.9 * yaw_capacity(mu, fz, polygon, p)
         tau_z = min(max(tau_z, -tau_limit), tau_limit)
     f_new = np.array([f_xy[0], f_xy[1], fz])
     n_new = np.array([p[1] * fz - z0 * f_new[1], -p[0] * fz + z0 * f_new[0],
                       p[0] * f_new[1] - p[1] * f_new[0] + tau_z])
-    return np.concatenate([f_new, n_new]), p
+    return Admissible(np.concatenate([f_new, n_new]), p)

@@ -2,17 +2,26 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import pinocchio as pin
 
-from robotd.solver.solve import Workspace
+from robotd.solver.workspace import Workspace
 
 
-def integrate(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+class Step(NamedTuple):
+    """The state after one integration step."""
+
+    q: np.ndarray
+    v: np.ndarray
+    clamped: np.ndarray  # per joint: clamped to its range this step
+
+
+def integrate(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float) -> Step:
     """Semi-implicit Euler on the configuration manifold: v ← v + θ̈ dt, q ← q ⊕ v dt (the base on
     SE(3) through pin.integrate); each joint clamped to its configured range, its velocity zeroed
-    where clamped. Returns (q, v, mask of joints clamped this step)."""
+    where clamped."""
     v_new = v + a * dt
     q_new = pin.integrate(ws.model, q, v_new * dt)
     qj = q_new[ws.idx_q]
@@ -20,4 +29,4 @@ def integrate(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, dt: fl
     if clamped.any():
         q_new[ws.idx_q] = np.clip(qj, ws.lower, ws.upper)
         v_new[ws.idx_v[clamped]] = 0.0
-    return q_new, v_new, clamped
+    return Step(q_new, v_new, clamped)

@@ -17,19 +17,37 @@ class Kinematics:
 
     def __init__(self, model: pin.Model):
         self.model = model
-        self.data = model.createData()
+        self._data = model.createData()
         self.q = pin.neutral(model)
         self.v = np.zeros(model.nv)
         self._zero = np.zeros(model.nv)
         self._frame_cache: dict[int, tuple] = {}
         self._com: tuple | None = None
+        self._stale = False
+
+    @property
+    def data(self) -> pin.Data:
+        """Pinocchio's data at (q, v) (computed now when `defer` left it for later)."""
+        if self._stale:
+            self.update(self.q, self.v)
+        return self._data
 
     def update(self, q: np.ndarray, v: np.ndarray) -> Kinematics:
-        model, data = self.model, self.data
+        model, data = self.model, self._data
         self.q, self.v = q, v
+        self._stale = False
         pin.forwardKinematics(model, data, q, v, self._zero)
         pin.computeJointJacobians(model, data)
         pin.updateFramePlacements(model, data)
+        self._frame_cache.clear()
+        self._com = None
+        return self
+
+    def defer(self, q: np.ndarray, v: np.ndarray) -> Kinematics:
+        """Hold (q, v) and compute the kinematics only when something reads them (the native
+        solver computes its own: readers after the tick still see this state)."""
+        self.q, self.v = q, v
+        self._stale = True
         self._frame_cache.clear()
         self._com = None
         return self

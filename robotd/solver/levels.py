@@ -14,6 +14,7 @@ best-effort levels use the SR-inverse's k (linalg.sr_weights).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import lapack
@@ -27,44 +28,95 @@ _dpotrf, _dtrtri = lapack.dpotrf, lapack.dtrtri
 _REL_EIG = 1e-8
 
 
-def _inverse_factor(g: np.ndarray) -> tuple[np.ndarray | None, float, float]:
-    """(L⁻¹, lower bound of λ_min(g), det(L) = sqrt(det g)) for g = L Lᵀ; L⁻¹ None when g is not
-    numerically positive definite."""
+class LevelRows(NamedTuple):
+    """Rows J θ̈ = r of one level (or of a limit held at its bound)."""
+
+    jac: np.ndarray  # m × nv
+    rhs: np.ndarray  # m
+
+
+class LevelPass(NamedTuple):
+    """One pass over all levels: θ̈ and what the solve reports of it."""
+
+    a: np.ndarray  # θ̈
+    damping: float  # SR-inverse k of the track level
+    manipulability: float  # w of the track level
+    rank: int  # of the first strict level (the contacts and strict tracks)
+    duals: np.ndarray | None  # y of the stacked solve's rows; None when solved one by one
+
+
+class StrictLevel(NamedTuple):
+    """A strict level solved (`strict_level`)."""
+
+    a: np.ndarray  # θ̈ so far
+    null: np.ndarray  # N, the null space left to the levels below
+    rank: int  # of the level's rows in the null space of those above
+
+
+class BestEffortLevel(NamedTuple):
+    """A best-effort level solved (`best_effort_level`)."""
+
+    a: np.ndarray  # θ̈ so far
+    null: np.ndarray | None  # N left to the levels below (None when not asked for)
+    damping: float  # SR-inverse k
+    manipulability: float  # w = sqrt(det(S Sᵀ))
+
+
+class StackedLevels(NamedTuple):
+    """All levels in one factorisation (`stacked_levels`)."""
+
+    a: np.ndarray  # θ̈
+    damping: float  # SR-inverse k of the track level
+    manipulability: float  # w of the track level
+    duals: np.ndarray  # y = G⁻¹ d, one per row in stacking order
+
+
+class _Factor(NamedTuple):
+    inverse: np.ndarray | None  # L⁻¹, None when g is not numerically positive definite
+    lam_min: float  # a lower bound of λ_min(g)
+    det: float  # det(L) = sqrt(det g)
+
+
+_NO_FACTOR = _Factor(None, 0.0, 0.0)
+
+
+def _inverse_factor(g: np.ndarray) -> _Factor:
+    """L⁻¹ and what it tells of g = L Lᵀ."""
     c, info = _dpotrf(g, lower=1, clean=1)
     if info:
-        return None, 0.0, 0.0
+        return _NO_FACTOR
     diag = c.diagonal()
     if diag.min() < 1e-150:
-        return None, 0.0, 0.0
+        return _NO_FACTOR
     li, info = _dtrtri(c, lower=1)
     if info:
-        return None, 0.0, 0.0
+        return _NO_FACTOR
     flat = li.ravel()
-    return li, 1.0 / float(flat @ flat), float(diag.prod())
+    return _Factor(li, 1.0 / float(flat @ flat), float(diag.prod()))
 
 
 def strict_level(a: np.ndarray, null: np.ndarray | None, jac: np.ndarray, rhs: np.ndarray,
-                 scale: np.ndarray, eps: float = DAMP_EPS) -> tuple[np.ndarray, np.ndarray, int]:
+                 scale: np.ndarray, eps: float = DAMP_EPS) -> StrictLevel:
     """Exact in the null space (singular values below `eps` damped; `null` None: no level
-    above). Returns (a, N, rank)."""
+    above)."""
     m, n = jac.shape
     js = jac * scale
     s_mat = js if null is None else js @ null
     if null is None:
         null = np.eye(n)
     if m == 0:
-        return a, null, 0
+        return StrictLevel(a, null, 0)
     d = rhs - jac @ a
     g = s_mat @ s_mat.T
     ref2 = _row_scale2(js)
     li, lam, _ = _inverse_factor(g)
     if li is not None and lam > max(4.0 * eps * eps, _REL_EIG * ref2):
         w = li @ s_mat
-        return a + scale * ((li @ d) @ w), null - w.T @ w, m
+        return StrictLevel(a + scale * ((li @ d) @ w), null - w.T @ w, m)
     u, sv, vt = np.linalg.svd(s_mat, full_matrices=False)
     inv = damped_inverse(sv, eps)
     v_r = vt[_kept(sv, ref2)]
-    return a + scale * (vt.T @ (inv * (u.T @ d))), null - v_r.T @ v_r, len(v_r)
+    return StrictLevel(a + scale * (vt.T @ (inv * (u.T @ d))), null - v_r.T @ v_r, len(v_r))
 
 
 def _row_scale2(js: np.ndarray) -> float:
@@ -80,20 +132,20 @@ def _kept(sv: np.ndarray, ref2: float) -> np.ndarray:
 
 def best_effort_level(a: np.ndarray, null: np.ndarray, jac: np.ndarray, rhs: np.ndarray,
                       scale: np.ndarray, k0: float, w0: float, need_null: bool
-                      ) -> tuple[np.ndarray, np.ndarray | None, float, float]:
-    """SR-inverse in the null space. Returns (a, N or None, damping k, manipulability w).
+                      ) -> BestEffortLevel:
+    """SR-inverse in the null space (N only when `need_null`).
 
     The null space handed to the next level is that of S itself (the undamped projector
     Sᵀ (S Sᵀ)⁻¹ S), so a lower level never disturbs this one, damped or not."""
     m, n = jac.shape
     if m == 0:
-        return a, null, 0.0, 1.0
+        return BestEffortLevel(a, null, 0.0, 1.0)
     js = jac * scale
     s_mat = js @ null
     d = rhs - jac @ a
     g = s_mat @ s_mat.T
     ref2 = _row_scale2(js)
-    li, lam, w = _inverse_factor(g) if m <= n else (None, 0.0, 0.0)
+    li, lam, w = _inverse_factor(g) if m <= n else _NO_FACTOR
     k = k0 * (1.0 - w / w0) ** 2 if w < w0 else 0.0
     well = li is not None and lam > _REL_EIG * ref2
     if k > 0:
@@ -106,15 +158,15 @@ def best_effort_level(a: np.ndarray, null: np.ndarray, jac: np.ndarray, rhs: np.
         inv, k, w = sr_weights(sv, s_mat.shape, k0, w0)
         a = a + scale * (vt.T @ (inv * (u.T @ d)))
         if not need_null:
-            return a, None, k, w
+            return BestEffortLevel(a, None, k, w)
         v_r = vt[_kept(sv, ref2)]
-        return a, null - v_r.T @ v_r, k, w
+        return BestEffortLevel(a, null - v_r.T @ v_r, k, w)
     wk = lk @ s_mat
     a = a + scale * ((lk @ d) @ wk)
     if not need_null:
-        return a, None, k, w
+        return BestEffortLevel(a, None, k, w)
     w_u = wk if lk is li else li @ s_mat
-    return a, null - w_u.T @ w_u, k, w
+    return BestEffortLevel(a, null - w_u.T @ w_u, k, w)
 
 
 _dpotrs, _dtrtrs, _dposv = lapack.dpotrs, lapack.dtrtrs, lapack.dposv
@@ -123,7 +175,7 @@ _dpotrs, _dtrtrs, _dposv = lapack.dpotrs, lapack.dtrtrs, lapack.dposv
 def stacked_levels(offset: np.ndarray, jac: np.ndarray, rhs: np.ndarray, scale: np.ndarray | None,
                    strict: list[tuple[int, float]], m_low: int, m_post: int, k0: float,
                    w0: float
-                   ) -> tuple[np.ndarray, float, float, np.ndarray] | None:
+                   ) -> StackedLevels | None:
     """All levels in one Cholesky factorisation, when that is exact; None otherwise (the
     caller then runs the levels one by one).
 
@@ -146,10 +198,10 @@ def stacked_levels(offset: np.ndarray, jac: np.ndarray, rhs: np.ndarray, scale: 
     track residual r₂ = d₂ − S₂ x₁ replaced by G₂₂ (G₂₂ + k E)⁻¹ r₂ (G₂₂ = L₂₂ L₂₂ᵀ, the track
     Gram matrix in the null space of the strict rows), i.e. d₂ ← d₂ − k (G₂₂ + k E)⁻¹ r₂.
 
-    `scale` None: all ones. Returns (θ̈, SR damping k and manipulability w of the track
-    level, y = G⁻¹ d). y is the dual of the rows: x = Sᵀ y solves min ½‖x‖² + ‖r‖²/(2 k0)
-    subject to the strict and track rows exactly and the posture rows up to r, the problem these
-    levels are when the conditions above hold (with d₂ as modified for a damped track level).
+    `scale` None: all ones. y = G⁻¹ d (`StackedLevels.duals`) is the dual of the rows:
+    x = Sᵀ y solves min ½‖x‖² + ‖r‖²/(2 k0) subject to the strict and track rows exactly and
+    the posture rows up to r, the problem these levels are when the conditions above hold (with
+    d₂ as modified for a damped track level).
     So a strict row standing for an inequality s x ≤ b is needed where its y ≤ 0, and where
     y > 0 the solution would leave the bound inward without it."""
     n = jac.shape[1]
@@ -205,4 +257,20 @@ def stacked_levels(offset: np.ndarray, jac: np.ndarray, rhs: np.ndarray, scale: 
     if info:
         return None
     x = y @ s_mat
-    return offset + (x if scale is None else scale * x), k, w, y
+    return StackedLevels(offset + (x if scale is None else scale * x), k, w, y)
+
+
+def levels_one_by_one(strict: list[LevelRows], eps: list[float], low: LevelRows,
+                      post: LevelRows, start: np.ndarray, scale: np.ndarray, k0: float,
+                      w0: float) -> LevelPass:
+    """The levels in turn: each strict level (damping below its `eps`), the tracks, the posture
+    (also the reference `stacked_levels` is tested against)."""
+    a, null, rank = strict_level(start, None, strict[0].jac, strict[0].rhs, scale, eps[0])
+    for rows, e in zip(strict[1:], eps[1:], strict=True):
+        a, null, _ = strict_level(a, null, rows.jac, rows.rhs, scale, e)
+    has_posture = bool(len(post.rhs))
+    a, null, k, w = best_effort_level(a, null, low.jac, low.rhs, scale, k0, w0,
+                                      need_null=has_posture)
+    if has_posture:
+        a = best_effort_level(a, null, post.jac, post.rhs, scale, k0, w0, need_null=False).a
+    return LevelPass(a, k, w, rank, None)

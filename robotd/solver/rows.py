@@ -22,15 +22,39 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from robotd.solver.consistency import clamp_into, polygon_edges, shrink, signed_margin
+from robotd.solver.levels import LevelRows
 
 if TYPE_CHECKING:
     from robotd.solver.kinematics import Kinematics
     from robotd.solver.tracks.base import Track
+
+
+class Assembled(NamedTuple):
+    """The rows of one tick (`RowStack.assemble`; the arrays are the stack's, reused)."""
+
+    jac: np.ndarray  # J, m × nv
+    rhs: np.ndarray  # r̈_ref − J̇v
+    errors: dict[str, float]  # |r_d − r| per track
+
+
+class ByLevel(NamedTuple):
+    """The rows of one tick split by level (`RowStack.split`)."""
+
+    strict: LevelRows  # contacts and strict tracks
+    low: LevelRows  # tracks (weighted)
+    post: LevelRows  # posture (weighted)
+
+
+class Yielding(NamedTuple):
+    """The tracks that give way in a fallback (`RowStack.yielding`)."""
+
+    mask: np.ndarray  # their rows (read-only)
+    names: tuple[str, ...]
 
 
 class RowStack:
@@ -96,7 +120,7 @@ class RowStack:
         # The rows that give way in a fallback: the choreography's tracks (not the contacts,
         # nor the balance tracks robotd adds), or every track.
         n_contacts = len(contacts)
-        self._yield_rows: dict[bool, tuple[np.ndarray, tuple[str, ...]]] = {}
+        self._yield_rows: dict[bool, Yielding] = {}
         for everything in (False, True):
             mask = np.zeros(m, dtype=bool)
             names = []
@@ -106,7 +130,7 @@ class RowStack:
                 mask[sl] = True
                 names.append(t.name)
             mask.flags.writeable = False
-            self._yield_rows[everything] = (mask, tuple(names))
+            self._yield_rows[everything] = Yielding(mask, tuple(names))
 
     @staticmethod
     def signature_of(tracks: Sequence[Track]) -> list[tuple]:
@@ -114,10 +138,10 @@ class RowStack:
         return [(t.priority, t.weight, t.gains, t.n_rows) for t in tracks]
 
     def assemble(self, kin: Kinematics, t: float, v: np.ndarray, weighted: bool = True,
-                 support: np.ndarray | None = None, margin: float = 0.0
-                 ) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
-        """(J, r̈_ref − J̇v, |error| per track) at time t; J and the right-hand side multiplied
-        by the tracks' weights when `weighted`.
+                 support: np.ndarray | None = None, margin: float = 0.0,
+                 edges: list | None = None) -> Assembled:
+        """The rows at time t; J and the right-hand side multiplied by the tracks' weights when
+        `weighted`.
 
         `support` (the convex support polygon, world xy): the CoM tracks' targets are held at
         least `margin` inside it. A CoM can only rest where the ZMP can be, so a target further
@@ -125,7 +149,8 @@ class RowStack:
         the polygon shrunk by `margin` instead, without its feed-forward: otherwise the track
         keeps asking for an acceleration the ground cannot give, the correction lets it be made
         by spinning the body, and the spin grows until no motion is consistent. The error
-        reported stays the one to the target as given; the tracks held are in `held`."""
+        reported stays the one to the target as given; the tracks held are in `held`. `edges`:
+        the support's (`polygon_edges`), when the caller has them already."""
         if self._constant:
             for track, sl in self._constant:
                 self.jac[sl] = track.compute_jacobian(kin)
@@ -138,7 +163,8 @@ class RowStack:
         e = self.error
         held: dict[int, float] = {}  # track index → |error| to the target as given
         if support is not None and len(support) >= 3 and self._in_support:
-            edges = polygon_edges(support)
+            if edges is None:
+                edges = polygon_edges(support)
             for i, sl, track in self._in_support:
                 goal = track.target(t).value[:2]
                 if signed_margin(support, goal, edges) >= margin:
@@ -176,10 +202,17 @@ class RowStack:
             rhs *= self.weights
             drive *= self.weights
             damping *= self.weights
-            return self._wjac, rhs, errors
-        return self.jac, rhs, errors
+            return Assembled(self._wjac, rhs, errors)
+        return Assembled(self.jac, rhs, errors)
 
-    def yielding(self, everything: bool) -> tuple[np.ndarray, tuple[str, ...]]:
-        """(row mask, track names) of the tracks that give way in a fallback: the
-        choreography's tracks (`everything` False) or every track, never the contacts."""
+    def yielding(self, everything: bool) -> Yielding:
+        """The tracks that give way in a fallback: the choreography's tracks (`everything`
+        False) or every track, never the contacts."""
         return self._yield_rows[everything]
+
+    def split(self, jac: np.ndarray, rhs: np.ndarray) -> ByLevel:
+        """Rows of this stack (as `assemble` gives them) by level (views)."""
+        a = self.m_strict
+        b = a + self.m_low
+        return ByLevel(LevelRows(jac[:a], rhs[:a]), LevelRows(jac[a:b], rhs[a:b]),
+                       LevelRows(jac[b:], rhs[b:]))

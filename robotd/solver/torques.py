@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dposv
 
+from robotd.solver import compiled
 from robotd.solver.consistency import polygon_edges
 from robotd.solver.kinematics import Kinematics
 from robotd.solver.solve import Workspace
@@ -57,17 +58,31 @@ class ContactSplit:
 
 
 def joint_torques(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray,
-                  split: ContactSplit) -> np.ndarray:
+                  split: ContactSplit, solver: str = "python") -> np.ndarray:
     """τ of every configured joint (joint order, N·m or N) for θ̈ `a` at (q, v) with the
-    contacts of `split` carrying the rest."""
-    return generalized_forces(ws, q, v, a, split)[0][ws.idx_v]
+    contacts of `split` carrying the rest; `solver` as `control.solver` (native: by the
+    compiled core, the Python code below being its reference)."""
+    return generalized_forces(ws, q, v, a, split, solver)[0][ws.idx_v]
 
 
 def generalized_forces(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray,
-                       split: ContactSplit) -> tuple[np.ndarray, np.ndarray]:
+                       split: ContactSplit, solver: str = "python"
+                       ) -> tuple[np.ndarray, np.ndarray]:
     """(τ over all nv velocities, the contacts' wrenches k×6 [f; n] at their sole frames in
-    world axes). τ's base rows vanish when the contacts can carry the motion. Reads the contact
-    Jacobians from `ws.kin`, updated here unless it already holds this q."""
+    world axes). τ's base rows vanish when the contacts can carry the motion. `solver`
+    "native": by the compiled core when the workspace's native solver holds these contacts
+    (`compiled.forces`), else (and for "python") `reference_forces`."""
+    if solver == "native":
+        got = compiled.forces(ws, q, v, a, split.contacts)
+        if got is not None:
+            return got
+    return reference_forces(ws, q, v, a, split)
+
+
+def reference_forces(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray,
+                     split: ContactSplit) -> tuple[np.ndarray, np.ndarray]:
+    """`generalized_forces` in Python (the reference the compiled core is tested against).
+    Reads the contact Jacobians from `ws.kin`, updated here unless it already holds this q."""
     tau = pin.rnea(ws.model, ws.dyn, q, v, a)
     contacts = split.contacts
     if not ws.free or not contacts:

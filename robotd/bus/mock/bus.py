@@ -21,7 +21,7 @@ from robotd.bus.mock.servo import (
     P1_INSTRUCTION,
     VirtualServo,
 )
-from robotd.bus.servo_model import ServoModel
+from robotd.servos.model import ServoModel
 
 NAMES = {0x01: "ping", 0x02: "read", 0x03: "write", 0x04: "reg_write", 0x05: "action",
          0x06: "factory_reset", 0x08: "reboot", 0x10: "clear", 0x82: "sync_read",
@@ -55,6 +55,9 @@ class Faults:
     overload: dict[int, float] = field(default_factory=dict)  # id → time of an overload shutdown
     overload_after_torque: set[int] = field(default_factory=set)  # … counted from torque-on
     vanish: list[Window] = field(default_factory=list)  # the whole bus gone (pty closed)
+    # id → (s, count): that servo's ping replies come this late, the first `count` (0: all)
+    late_ping: dict[int, tuple[float, int]] = field(default_factory=dict)
+    short_reads: float = 0.0  # share of replies cut short (a random tail lost) before torque-on
 
     def is_silent(self, dxl_id: int, t: float, torque_at: float | None = None) -> bool:
         return any(w.covers(t, torque_at) for w in self.silent.get(dxl_id, []))
@@ -94,7 +97,9 @@ class MockBus:
 
     def __init__(self, servos: list[VirtualServo], protocol: float = 2.0, baudrate: int = 1_000_000,
                  faults: Faults | None = None, trace: IO[str] | None = None, seed: int = 0,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic, name: str | None = None):
+        """`name`: the bus's name in a several-bus robot (each trace event says it)."""
+        self.name = name
         self.servos = {s.id: s for s in servos}
         self.protocol = protocol
         self.baudrate = baudrate
@@ -109,6 +114,7 @@ class MockBus:
         self.bytes_in = 0
         self.bytes_out = 0
         self.torque_at: float | None = None  # s since the start when a torque first came on
+        self.pings: dict[int, int] = {}  # id → pings answered (for `Faults.late_ping`)
 
     @classmethod
     def from_table(cls, servos: dict[int, ServoModel], baudrate: int = 1_000_000, **kw) -> MockBus:
@@ -136,10 +142,30 @@ class MockBus:
             self.bytes_in += len(data)
             replies: list[Reply] = []
             for inst in self.framer.feed(data):
-                replies.extend(self._handle(inst))
+                answers = [self._short(r) for r in self._handle(inst)]
+                replies.extend(answers)
+                if self.trace is not None:  # the bytes each exchange puts on the line
+                    self._log(wire=NAMES.get(inst.instruction, "?"), out=len(inst.raw),
+                              back=sum(len(r.data) for r in answers), replies=len(answers))
             for r in replies:
                 self.bytes_out += len(r.data)
             return replies
+
+    def _short(self, reply: Reply) -> Reply:
+        """`Faults.short_reads`: before the first torque-on, a reply loses a random tail."""
+        p = self.faults.short_reads
+        if p <= 0 or self.torque_at is not None or len(reply.data) < 2 or self.rng.random() >= p:
+            return reply
+        return Reply(reply.data[: self.rng.randrange(1, len(reply.data))], reply.delay)
+
+    def _ping_delay(self, dxl_id: int) -> float:
+        """The extra delay of this ping's reply (`Faults.late_ping`)."""
+        n = self.pings[dxl_id] = self.pings.get(dxl_id, 0) + 1
+        late = self.faults.late_ping.get(dxl_id)
+        if late is None or (late[1] and n > late[1]):
+            return 0.0
+        self._log(event="fault", kind="late_ping", id=dxl_id, delay=late[0])
+        return late[0]
 
     def _reply_delay(self, servo: VirtualServo) -> float:
         return servo.get("return_delay_time") * 2e-6 + self.faults.delay
@@ -157,6 +183,8 @@ class MockBus:
     def _log(self, **event) -> None:
         if self.trace is not None:
             event["t"] = round(self.clock(), 6)
+            if self.name is not None:
+                event["bus"] = self.name
             self.trace.write(json.dumps(event) + "\n")
 
     def _events(self, t: float) -> None:
@@ -210,9 +238,12 @@ class MockBus:
 
     def _ping(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
         self._log(dir="rx", inst="ping", id=dxl_id)
-        return [self._status(servo, 0, servo.get("model_number").to_bytes(2, "little")
-                             + bytes([servo.get("firmware_version")]))
-                for servo in self._targets(dxl_id, t)]
+        out = []
+        for servo in self._targets(dxl_id, t):
+            reply = self._status(servo, 0, servo.get("model_number").to_bytes(2, "little")
+                                 + bytes([servo.get("firmware_version")]))
+            out.append(Reply(reply.data, reply.delay + self._ping_delay(servo.id)))
+        return out
 
     def _read(self, dxl_id: int, p: bytes, t: float) -> list[Reply]:
         if len(p) < 4:
@@ -397,8 +428,10 @@ class MockBus:
             return [self._status1(servo, P1_CHECKSUM)] if servo else []
         self._log(dir="rx", inst=name, id=inst.id, params=list(p))
         if inst.instruction == 0x01:
-            return [self._status1(s, 0) for s in self._targets(inst.id, t)][:1] \
-                if inst.id != codec.BROADCAST else []
+            if inst.id == codec.BROADCAST or servo is None:
+                return []
+            reply = self._status1(servo, 0)
+            return [Reply(reply.data, reply.delay + self._ping_delay(servo.id))]
         if inst.instruction == 0x02 and servo:
             err, data = servo.read(p[0], p[1]) if len(p) >= 2 else (P1_INSTRUCTION, b"")
             return [self._status1(servo, err and P1_INSTRUCTION, data)]
@@ -426,13 +459,15 @@ class MockBus:
                 if s is not None:
                     self._apply(s, addr, p[i + 1: i + 1 + length])
             return []
-        if inst.instruction == 0x92:
+        if inst.instruction == 0x92:  # Bulk Read: each servo answers after the one before it,
+            # so the chain ends at the first silent one (as on MX servos)
             reqs = [(p[i + 1], p[i + 2], p[i]) for i in range(1, len(p) - 2, 3)]
             out = []
             for sid, addr, length in reqs:
                 s = self._live(sid, t)
-                if s is not None:
-                    out.append(self._status1(s, 0, s.read(addr, length)[1]))
+                if s is None:
+                    break
+                out.append(self._status1(s, 0, s.read(addr, length)[1]))
             return out
         return [self._status1(servo, P1_INSTRUCTION)] if servo else []
 

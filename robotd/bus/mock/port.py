@@ -60,8 +60,9 @@ class MockPort(PortHandler):
     def closePort(self):  # noqa: N802
         self.is_open = False
 
-    def clearPort(self):  # noqa: N802
-        self._rx.clear()
+    def clearPort(self):  # noqa: N802 - as reset_input_buffer: what has arrived is dropped,
+        now = self.clock()  # a reply still on its way (a late one) arrives afterwards
+        self._rx = [(t, b) for t, b in self._rx if t > now]
 
     def getCurrentTime(self):  # noqa: N802 - the SDK times packets on it [ms]
         return self.clock() * 1000.0

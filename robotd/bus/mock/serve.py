@@ -1,7 +1,17 @@
-"""`robotd mockbus`: the mock bus of a robot config served on a pseudo-terminal.
+"""`robotd mockbus`: the mock bus of a robot config served on pseudo-terminals, one per bus of
+the config (`bus:` or every one of `buses:`).
 
-Fault times (--silent ID:START[:DUR], --overload ID:T, --vanish START:DUR) count from the bus's
-start, or, written '+S', from the first torque-on any servo receives."""
+Output: for a one-bus config, the pty's path (or `--link`'s) on one line; for several buses, one
+line per bus, `bus NAME: PATH` (with `--link L`, each bus's link is `L.NAME`).
+
+Fault flags name a servo by its id, or BUS/ID where the id is on several buses; `--vanish`
+takes BUS/ in front to make only that bus vanish (all of them otherwise). Fault times
+(--silent ID:START[:DUR], --overload ID:T, --vanish START:DUR) count from the bus's start, or,
+written '+S', from the first torque-on any servo of that bus receives. Start-up faults:
+`--late-ping ID:DELAY_MS[:COUNT]` makes a servo's first COUNT ping replies (default 1; 0: all)
+come DELAY_MS late (after the host's packet timeout: the next exchange meets them), and
+`--short-reads P` cuts each reply short (a random tail lost) with probability P until the
+first torque-on."""
 
 from __future__ import annotations
 
@@ -12,6 +22,7 @@ from typing import IO
 
 from robotd.bus.mock.bus import Faults, MockBus, Window
 from robotd.bus.mock.pty import PtyServer
+from robotd.config.load import bus_specs
 from robotd.errors import UserError
 from robotd.model.robot import Robot
 
@@ -32,49 +43,136 @@ def _after_torque(text: str, index: int) -> bool:
     return index < len(parts) and parts[index].strip().startswith("+")
 
 
-def faults_from_args(args, robot: Robot) -> Faults:
-    faults = Faults(corrupt_fraction=args.corrupt, delay=args.delay)
-    ids = {j.id for j in robot.joints}
+class _Target:
+    """Which bus a fault flag's servo id is on."""
+
+    def __init__(self, robot: Robot):
+        self.buses = list(bus_specs(robot.config))
+        self.where: dict[int, list[str]] = {}
+        for j in robot.joints:
+            self.where.setdefault(j.id, []).append(j.bus)
+
+    def split(self, text: str, flag: str) -> tuple[str | None, str]:
+        """'BUS/rest' → (BUS, rest); 'rest' → (None, rest)."""
+        if "/" not in text:
+            return None, text
+        bus, rest = text.split("/", 1)
+        if bus not in self.buses:
+            raise UserError(f"{flag}: no bus {bus!r} (got {text!r}, expected one of "
+                            f"{', '.join(self.buses)})")
+        return bus, rest
+
+    def servo(self, text: str, flag: str, form: str) -> tuple[str, str]:
+        """(bus, the text after BUS/) of a flag whose first field is a configured servo id."""
+        bus, rest = self.split(text, flag)
+        try:
+            dxl_id = int(rest.split(":")[0])
+        except ValueError:
+            raise UserError(f"{flag}: expected {form} (got {text!r})") from None
+        on = [b for b in self.where.get(dxl_id, []) if bus is None or b == bus]
+        if not on:
+            raise UserError(f"{flag}: expected {form} with a configured id (got {text!r})")
+        if len(on) > 1:
+            raise UserError(f"{flag}: id {dxl_id} is on buses {', '.join(on)} (got {text!r}, "
+                            f"expected BUS/{rest})")
+        return on[0], rest
+
+
+def faults_from_args(args, robot: Robot) -> dict[str, Faults]:
+    """Each bus's faults (by bus name) from the command line."""
+    target = _Target(robot)
+    extra = dict(corrupt_fraction=args.corrupt, delay=args.delay,
+                 short_reads=getattr(args, "short_reads", 0.0))
+    faults = {name: Faults(**extra) for name in target.buses}
     for text in args.silent:
-        parts = parse_window(text, "--silent")
-        if len(parts) not in (2, 3) or int(parts[0]) not in ids:
+        bus, rest = target.servo(text, "--silent", "ID:START[:DURATION]")
+        parts = parse_window(rest, "--silent")
+        if len(parts) not in (2, 3):
             raise UserError(f"--silent: expected ID:START[:DURATION] with a configured id "
                             f"(got {text!r})")
-        faults.silent.setdefault(int(parts[0]), []).append(
+        faults[bus].silent.setdefault(int(parts[0]), []).append(
             Window(parts[1], parts[2] if len(parts) == 3 else float("inf"),
-                   _after_torque(text, 1)))
+                   _after_torque(rest, 1)))
     for text in args.overload:
-        parts = parse_window(text, "--overload")
-        if len(parts) != 2 or int(parts[0]) not in ids:
-            raise UserError(f"--overload: expected ID:TIME with a configured id (got {text!r})")
-        faults.overload[int(parts[0])] = parts[1]
-        if _after_torque(text, 1):
-            faults.overload_after_torque.add(int(parts[0]))
-    for text in args.vanish:
-        parts = parse_window(text, "--vanish")
+        bus, rest = target.servo(text, "--overload", "ID:TIME")
+        parts = parse_window(rest, "--overload")
         if len(parts) != 2:
-            raise UserError(f"--vanish: expected START:DURATION (got {text!r})")
-        faults.vanish.append(Window(parts[0], parts[1], _after_torque(text, 0)))
+            raise UserError(f"--overload: expected ID:TIME with a configured id (got {text!r})")
+        faults[bus].overload[int(parts[0])] = parts[1]
+        if _after_torque(rest, 1):
+            faults[bus].overload_after_torque.add(int(parts[0]))
+    for text in args.vanish:
+        bus, rest = target.split(text, "--vanish")
+        parts = parse_window(rest, "--vanish")
+        if len(parts) != 2:
+            raise UserError(f"--vanish: expected [BUS/]START:DURATION (got {text!r})")
+        for name in [bus] if bus else target.buses:
+            faults[name].vanish.append(Window(parts[0], parts[1], _after_torque(rest, 0)))
+    for text in getattr(args, "late_ping", []):
+        bus, rest = target.servo(text, "--late-ping", "ID:DELAY_MS[:COUNT]")
+        parts = parse_window(rest, "--late-ping")
+        if len(parts) not in (2, 3) or parts[1] < 0 or (len(parts) == 3 and parts[2] < 0):
+            raise UserError(f"--late-ping: expected ID:DELAY_MS[:COUNT] with a configured id, "
+                            f"DELAY_MS ≥ 0, COUNT ≥ 0 (got {text!r})")
+        faults[bus].late_ping[int(parts[0])] = (parts[1] / 1e3,
+                                                int(parts[2]) if len(parts) == 3 else 1)
     if not 0 <= args.corrupt < 1:
         raise UserError(f"--corrupt: out of range (got {args.corrupt}, expected 0 ≤ f < 1)")
+    if not 0 <= extra["short_reads"] < 1:
+        raise UserError(f"--short-reads: out of range (got {extra['short_reads']}, expected "
+                        "0 ≤ P < 1)")
     return faults
+
+
+class _SharedTrace:
+    """One trace file written by every bus's server thread, a line at a time."""
+
+    def __init__(self, path: str):
+        self.file = open(path, "w", buffering=1)  # noqa: SIM115 - closed by close()
+        self.lock = threading.Lock()
+
+    def write(self, text: str) -> None:
+        with self.lock:
+            self.file.write(text)
+
+    def close(self) -> None:
+        self.file.close()
+
+
+def mock_buses(robot: Robot, faults: dict[str, Faults], trace=None, seed: int = 0
+               ) -> dict[str, MockBus]:
+    """One MockBus per bus of the config, with that bus's servos (named when several)."""
+    specs = bus_specs(robot.config)
+    out = {}
+    for k, (name, spec) in enumerate(specs.items()):
+        servos = {j.id: j.servo for j in robot.joints if j.bus == name}
+        if not servos:
+            continue
+        out[name] = MockBus.from_table(servos, baudrate=spec.baudrate, faults=faults[name],
+                                       trace=trace, seed=seed + k,
+                                       name=name if len(specs) > 1 else None)
+    return out
 
 
 def serve(robot: Robot, args, out: IO[str] = sys.stdout) -> int:
     faults = faults_from_args(args, robot)
-    trace = open(args.trace, "w", buffering=1) if args.trace else None  # noqa: SIM115
-    bus = MockBus.from_table({j.id: j.servo for j in robot.joints},
-                             baudrate=robot.config.bus.baudrate, faults=faults, trace=trace,
-                             seed=args.seed)
-    server = PtyServer(bus, link=args.link)
+    trace = _SharedTrace(args.trace) if args.trace else None
+    buses = mock_buses(robot, faults, trace, args.seed)
+    several = robot.config.buses is not None
+    servers = {name: PtyServer(bus, link=(f"{args.link}.{name}" if several else args.link)
+                               if args.link else None)
+               for name, bus in buses.items()}
     done = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: done.set())
-    print(server.start(), file=out, flush=True)
     try:
+        for name, server in servers.items():
+            address = server.start()
+            print(f"bus {name}: {address}" if several else address, file=out, flush=True)
         done.wait()
     finally:
-        server.stop()
+        for server in servers.values():
+            server.stop()
         if trace is not None:
             trace.close()
     return 0

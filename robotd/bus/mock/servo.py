@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from robotd.bus.servo_model import ServoModel
+from robotd.servos.model import ServoModel
 
 # Status error codes (low 7 bits of the status packet's error byte, Protocol 2.0).
 RESULT_FAIL, INSTRUCTION_ERROR, CRC_ERROR, DATA_RANGE, DATA_LENGTH, DATA_LIMIT, ACCESS = range(1, 8)
@@ -49,22 +49,21 @@ class VirtualServo:
         self.set("id", self.id)
         self.set("baud_rate", self.baud_code)
         self.set("return_delay_time", 250)
-        if m.protocol == 2.0:
-            self.set("operating_mode", m.position_mode or 3)
-            self.set("max_position_limit", m.position_max_ticks)
-            self.set("min_position_limit", m.position_min_ticks)
-            self.set("velocity_limit", int(m.max_speed_rpm / m.velocity_unit_rpm))
-            self.set("temperature_limit", 80)
-            self.set("shutdown", 52)
-            self.set("status_return_level", 2)
-            self.set("present_input_voltage", int(m.nominal_voltage * 10))
-        else:
-            self.set("cw_angle_limit", m.position_min_ticks)
-            self.set("ccw_angle_limit", m.position_max_ticks)
-            self.set("status_return_level", 2)
-            self.set("max_torque", 1023)
-            self.set("torque_limit", 1023)
-            self.set("present_input_voltage", int(m.nominal_voltage * 10))
+        if m.has("min_position_limit"):  # X series, MX(2.0)
+            factory = {"operating_mode": m.position_mode or 3,
+                       "max_position_limit": m.position_max_ticks,
+                       "min_position_limit": m.position_min_ticks,
+                       "velocity_limit": int(m.max_speed_rpm / m.velocity_unit_rpm),
+                       "temperature_limit": 80, "shutdown": 52, "status_return_level": 2}
+        else:  # 1.0-style tables: AX, MX(1.0), and the XL-320 (Protocol 2.0, Control Mode)
+            factory = {"operating_mode": m.position_mode,
+                       "cw_angle_limit": m.position_min_ticks,
+                       "ccw_angle_limit": m.position_max_ticks, "status_return_level": 2,
+                       "max_torque": 1023, "torque_limit": 1023}
+        factory["present_input_voltage"] = int(m.nominal_voltage * 10)
+        for item, value in factory.items():
+            if value is not None and m.has(item):
+                self.set(item, value)
         self.set("present_temperature", 31)
         self.set("goal_position", self.goal_stale)  # a stale goal, so a start-up jump would show
         self.sync_present()
@@ -141,10 +140,10 @@ class VirtualServo:
     def sync_present(self) -> None:
         ticks = int(round(self.position))
         self.set("present_position", ticks)
-        if self.model.protocol == 2.0:
+        if self.model.has("present_velocity"):  # X series, MX(2.0): signed velocity
             self.set("present_velocity", int(round(self.velocity * self._vel_scale)))
             self.set("moving", int(abs(self.velocity) > 1.0))
-        else:
+        else:  # 1.0-style tables (AX, MX(1.0), the XL-320): unsigned speed
             self.set("present_speed", min(1023, int(abs(self.velocity) * 60 / (
                 self.model.ticks_per_rad * 2 * math.pi) / self.model.velocity_unit_rpm)))
             self.set("moving", int(abs(self.velocity) > 1.0))
@@ -199,7 +198,7 @@ class VirtualServo:
         m = self.model
         goal_it = m.item("goal_position")
         goal = int.from_bytes(new[goal_it.address: goal_it.address + goal_it.size], "little")
-        if m.protocol == 2.0:
+        if m.has("min_position_limit"):  # X series, MX(2.0): 4-byte signed limits
             lo_it, hi_it = m.item("min_position_limit"), m.item("max_position_limit")
             lo = int.from_bytes(new[lo_it.address: lo_it.address + 4], "little", signed=True)
             hi = int.from_bytes(new[hi_it.address: hi_it.address + 4], "little", signed=True)
@@ -209,7 +208,7 @@ class VirtualServo:
                 return DATA_LIMIT
         elif goal != self.get("goal_position") and not (
                 m.position_min_ticks <= goal <= m.position_max_ticks):
-            return P1_RANGE
+            return DATA_LIMIT if m.protocol == 2.0 else P1_RANGE
         return 0
 
     # --- events ---------------------------------------------------------------------------

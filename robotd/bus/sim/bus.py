@@ -11,12 +11,14 @@ clock: the physics is advanced to `clock.now()` at every read and write, in real
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from robotd.bus.base import Bus, BusError, Present, ServoState
+from robotd.bus.base import Bus, BusError, BusTiming, Present, ServoState
 from robotd.bus.goals import JointTicks
 from robotd.bus.sim.world import SimWorld
-from robotd.daemon.clock import Clock
+from robotd.clock import Clock
 from robotd.model.robot import Robot
 
 
@@ -69,6 +71,12 @@ class SimBus(Bus):
 
     def close(self) -> None:
         self._open = False
+
+    def plan(self, rate_hz: float, reply_window: float) -> list[BusTiming]:
+        """Trivial: the simulated servos answer within the tick, at any rate (no wire)."""
+        bus = self.robot.config.bus
+        return [BusTiming("simulation", bus.protocol, bus.baudrate, len(self.joints),
+                          "simulation", 1, 0.0, math.inf)]
 
     def ping_all(self) -> dict[int, int]:
         self._require_open()

@@ -47,6 +47,8 @@ class Track(ABC):
             np.zeros(self.dim))
         self.origin: np.ndarray | None = None
         self._held: dict[bool, Sample] = {}  # targets before the first / after the last keyframe
+        self.version = 0  # counts the changes of its target (bind, set_trajectory): the native
+        # solver mirrors a track again when it changed
 
     # --- the quantity -------------------------------------------------------------------------
     @abstractmethod
@@ -74,6 +76,7 @@ class Track(ABC):
         """Record the current value as the origin of relative targets (at choreography start)."""
         self.origin = np.array(self.compute_value(kin), dtype=float)
         self._held = {}
+        self.version += 1
 
     def target(self, t: float) -> Sample:
         s = self.trajectory.sample(t)
@@ -98,6 +101,7 @@ class Track(ABC):
                              f"got {trajectory.dim}")
         self.trajectory = trajectory
         self._held = {}
+        self.version += 1
         if relative is not None:
             self.relative = relative
 

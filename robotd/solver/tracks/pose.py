@@ -36,6 +36,7 @@ class FramePoseTrack(FrameTrack):
     def bind(self, kin: Kinematics) -> None:
         self.position.bind(kin)
         self.orientation.bind(kin)
+        self.version += 1
 
     def value_now(self, kin: Kinematics) -> np.ndarray:
         return np.concatenate([self.position.value_now(kin), self.orientation.value_now(kin)])

@@ -1,0 +1,144 @@
+"""Bring-up, end to end, as a user runs it: `robotd mockbus` serving every bus of a config (one
+pty each) and `robotd run` with a choreography, N times in a row. Per run: the exit status, any
+fault, the rate start-up announced ("loop rate … Hz"), and the choreography's own end line
+("… s of choreography in … s of clock time, … ticks (… Hz; …)"): the achieved rate over the
+choreography and its length in clock time.
+
+Pass (issue 14): every run exits 0 without a fault, its achieved rate is within 1 % of the one
+announced, and the choreography takes its own length of clock time ± one tick.
+
+Prints ONE JSON line. Usage:
+    bringup.py [--config configs/poppy_humanoid.yaml] [--choreography FILE] [--runs 10]
+               [--timeout 120]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+ANNOUNCED = re.compile(r"loop rate ([\d.]+) Hz")
+ENDED = re.compile(r": ([\d.]+) s of choreography in ([\d.]+) s of clock time, (\d+) ticks "
+                   r"\(([\d.]+) Hz; (\d+) overruns, (\d+) ms lost")
+
+
+@dataclass
+class Run:
+    exit_status: int | None
+    faults: list[str]
+    announced_hz: float | None
+    achieved_hz: float | None
+    motion_s: float | None
+    clock_s: float | None
+    overruns: int | None
+    tracebacks: int
+    log_tail: list[str]
+    ok: bool = False
+
+
+def _ports(mock: subprocess.Popen, buses: int) -> list[str]:
+    """`--port NAME=PATH` per bus from the mock's first lines (`bus NAME: PATH` each, or the
+    one path of a one-bus config)."""
+    assert mock.stdout is not None
+    lines = [mock.stdout.readline().strip() for _ in range(buses)]
+    if buses == 1 and not lines[0].startswith("bus "):
+        return ["--port", lines[0]]
+    out: list[str] = []
+    for line in lines:
+        name, path = line[4:].split(": ", 1)
+        out += ["--port", f"{name}={path}"]
+    return out
+
+
+def one_run(config: Path, buses: int, choreo: Path, duration: float, timeout: float,
+            tmp: Path) -> Run:
+    mock = subprocess.Popen([sys.executable, "-m", "robotd", "mockbus", "--config", str(config)],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                            cwd=ROOT)
+    try:
+        ports = _ports(mock, buses)
+        time.sleep(0.3)  # every bus served
+        out = tmp / "robotd.log"
+        with open(out, "w") as f:
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "robotd", "run", "--config", str(config), *ports,
+                 "--socket", str(tmp / "robotd.sock"), "--choreography", str(choreo),
+                 "--duration", f"{duration:.3f}"],
+                stdout=f, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+            try:
+                code: int | None = proc.wait(timeout)
+            except subprocess.TimeoutExpired:  # a hang: the log so far says where
+                proc.send_signal(signal.SIGTERM)
+                try:
+                    proc.wait(20)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+                code = None
+        log = out.read_text()
+    finally:
+        mock.terminate()
+        try:
+            mock.wait(10)
+        except subprocess.TimeoutExpired:
+            mock.kill()
+    announced = ANNOUNCED.search(log)
+    ended = ENDED.search(log)
+    run = Run(code, [line for line in log.splitlines() if "fault:" in line],
+              float(announced.group(1)) if announced else None,
+              float(ended.group(4)) if ended else None,
+              float(ended.group(1)) if ended else None,
+              float(ended.group(2)) if ended else None,
+              int(ended.group(5)) if ended else None,
+              log.count("Traceback"), log.splitlines()[-5:])
+    if run.exit_status == 0 and not run.faults:
+        run.log_tail = []
+    run.ok = bool(code == 0 and not run.faults and not run.tracebacks and announced and ended
+                  and abs(run.achieved_hz - run.announced_hz) <= 0.01 * run.announced_hz
+                  and abs(run.clock_s - run.motion_s) <= 1.0 / run.announced_hz + 1e-3)
+    return run
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", type=Path, default=ROOT / "configs" / "poppy_humanoid.yaml")
+    ap.add_argument("--choreography", type=Path,
+                    default=ROOT / "configs" / "choreography" / "poppy_reach.yaml")
+    ap.add_argument("--runs", type=int, default=10)
+    ap.add_argument("--timeout", type=float, default=120.0)
+    args = ap.parse_args()
+    from robotd.choreography import load_choreography
+    from robotd.model import load_robot
+
+    robot = load_robot(args.config)
+    length = load_choreography(args.choreography, robot).duration
+    buses = len(robot.config.buses or {}) or 1
+    runs = []
+    with tempfile.TemporaryDirectory(prefix="robotd-bringup-") as tmp:
+        for _ in range(args.runs):
+            runs.append(one_run(args.config, buses, args.choreography, length + 0.5,
+                                args.timeout, Path(tmp)))
+    print(json.dumps({
+        "config": str(args.config), "choreography": str(args.choreography),
+        "choreography_s": round(length, 3), "runs": len(runs),
+        "exit_0": sum(r.exit_status == 0 for r in runs),
+        "faults": sum(bool(r.faults) for r in runs), "tracebacks": sum(r.tracebacks for r in runs),
+        "rate_error_max_pct": max((abs(r.achieved_hz - r.announced_hz) / r.announced_hz * 100
+                                   for r in runs if r.achieved_hz and r.announced_hz),
+                                  default=None),
+        "clock_minus_motion_ms": [None if r.clock_s is None else
+                                  round(1e3 * (r.clock_s - r.motion_s), 1) for r in runs],
+        "pass": all(r.ok for r in runs), "per_run": [asdict(r) for r in runs]}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,206 @@
+"""The read plan's wire-time model (`DynamixelBus.plan`, `Wire`) against the mock bus on the wall
+clock, and start-up under late and short replies.
+
+Default: one JSON line {"cases": [...], "two_buses": {...}}. Each case is a bus served by the mock
+over a pty (`PtyServer`, the wire timed at its baud rate: 57.6 kbit/s, so the bytes' time is far
+above the machine's scheduling noise), read as the daemon does in a tick (goal Sync Write, read
+request, collection): "predicted_ms" is the model's tick (no USB latency: a pty has none),
+"measured_ms" the median of 40 ticks (those every servo answered; "incomplete_ticks": the
+others). "two_buses": the same servos split over two buses behind one MultiBus (each bus on its
+own pty and worker thread): the model's slower bus, the two together, and the measured tick
+(parallel: near the slower one, not the sum).
+
+`--startup N`: N runs of `robotd mockbus` + `robotd run --duration 0.3` on a two-bus Protocol
+1.0 config whose servos answer their first ping late (after the packet timeout) and cut replies
+short (probability 0.1) until the first torque-on, each with its own seed. Prints one JSON line:
+runs, exit 0, exit 2 with a bus error, anything else, tracebacks seen (the issue: 0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from robotd.bus.dynamixel import DynamixelBus, Wire
+from robotd.bus.mock import MockBus
+from robotd.bus.mock.pty import PtyServer
+from robotd.bus.multi import MultiBus
+from robotd.model.robot import Joint
+from robotd.servos.model import servo_models
+
+ROOT = Path(__file__).resolve().parents[1]
+BAUD = 57_600
+TICKS = 40
+
+
+def joints(spec: list[tuple[int, str]], bus: str = "bus") -> list[Joint]:
+    models = servo_models()
+    return [Joint(f"j{i}", k, k, -1.0, 1.0, 5.0, models[m], i, bus=bus)
+            for k, (i, m) in enumerate(spec)]
+
+
+def serve(js: list[Joint]) -> tuple[PtyServer, str]:
+    mock = MockBus.from_table({j.id: j.servo for j in js}, baudrate=BAUD)
+    server = PtyServer(mock)
+    return server, server.start()
+
+
+def tick_ms(bus, n: int) -> tuple[float, int]:
+    """Median wall time of a tick over the ticks every servo answered, and how many did not (a
+    reply the loaded machine delivered after the packet timeout)."""
+    goals = np.zeros(n)
+    times, incomplete = [], 0
+    for _ in range(TICKS):
+        t0 = time.perf_counter()
+        bus.write_goals(goals)
+        bus.request_present()
+        present = bus.collect_present()
+        if present.missing:
+            incomplete += 1
+        else:
+            times.append(time.perf_counter() - t0)
+        time.sleep(0.005)
+    return 1e3 * statistics.median(times), incomplete
+
+
+def case(name: str, protocol: float, spec: list[tuple[int, str]]) -> dict:
+    js = joints(spec)
+    server, path = serve(js)
+    bus = DynamixelBus(js, path, BAUD, protocol, latency_ms=50)
+    try:
+        bus.open()
+        bus.configure()
+        bus.read_present()
+        wire = Wire(protocol, BAUD, 0.0, 0.0)
+        predicted = 1e3 * max(bus.slot_seconds(s, wire) for s in bus.slots)
+        measured, incomplete = tick_ms(bus, len(js))
+        return {"name": name, "method": bus.group_method or "per_servo",
+                "servos": len(js), "predicted_ms": round(predicted, 2),
+                "measured_ms": round(measured, 2), "incomplete_ticks": incomplete}
+    finally:
+        bus.close()
+        server.stop()
+
+
+def two_buses(spec_a: list[tuple[int, str]], spec_b: list[tuple[int, str]]) -> dict:
+    a, b = joints(spec_a, "a"), joints(spec_b, "b")
+    every = [Joint(j.name + j.bus, k, k, j.lower, j.upper, j.max_velocity, j.servo, j.id,
+                   bus=j.bus) for k, j in enumerate(a + b)]
+    servers, buses = [], {}
+    for name in ("a", "b"):
+        mine = [j for j in every if j.bus == name]
+        server, path = serve(mine)
+        servers.append(server)
+        buses[name] = DynamixelBus(mine, path, BAUD, 1.0, latency_ms=50, name=name)
+    bus = MultiBus(buses, every)
+    try:
+        bus.open()
+        bus.configure()
+        bus.read_present()
+        wire = Wire(1.0, BAUD, 0.0, 0.0)
+        each = [1e3 * max(m.bus.slot_seconds(s, wire) for s in m.bus.slots)
+                for m in bus.members.values()]
+        measured, incomplete = tick_ms(bus, len(every))
+        return {"servos": len(every), "predicted_slower_bus_ms": round(max(each), 2),
+                "predicted_sum_ms": round(sum(each), 2), "measured_ms": round(measured, 2),
+                "incomplete_ticks": incomplete}
+    finally:
+        bus.shutdown()
+        for server in servers:
+            server.stop()
+
+
+MX = [(i, "MX-28(1.0)") for i in (11, 12, 13, 14, 15, 21, 22, 23, 24, 25)] + \
+    [(i, "MX-64(1.0)") for i in (16, 26)]
+AX = [(i, "AX-12A") for i in (31, 32, 33, 34, 36, 37)]
+
+
+def wire_figures() -> dict:
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-4)  # the servos answer from threads of this process
+    try:
+        cases = [case("20 XM430-W350, Protocol 2.0, Fast Sync Read", 2.0,
+                      [(i, "XM430-W350") for i in range(1, 21)]),
+                 case("12 MX, Protocol 1.0, Bulk Read", 1.0, MX),
+                 case("6 AX-12A, Protocol 1.0, per servo", 1.0, AX),
+                 case("12 MX + 6 AX on one bus", 1.0, MX + AX)]
+        split = two_buses(MX[:6] + AX[:3], MX[6:] + AX[3:])
+    finally:
+        sys.setswitchinterval(interval)
+    return {"baudrate": BAUD, "cases": cases, "two_buses": split}
+
+
+def two_bus_p1_config(tmp: Path) -> Path:
+    """op3.yaml on two Protocol 1.0 buses of MX-28(1.0) (as tests/test_buses.py builds it)."""
+    upper = {1, 2, 3, 4, 5, 6, 19, 20}
+    text = (ROOT / "configs" / "op3.yaml").read_text()
+    text = re.sub(r"\{id: (\d+),", lambda m: "{id: " + m[1] + ", bus: " + (
+        "upper" if int(m[1]) in upper else "lower") + ",", text)
+    text = text.replace("servo: XM430-W350", "servo: MX-28(1.0)")
+    bus = re.search(r"\nbus:\n(  .*\n)+", text)
+    text = text.replace(bus.group(0), """
+buses:
+  upper: {port: /dev/ttyUSB0, baudrate: 1000000, protocol: 1.0, latency_timer: 20}
+  lower: {port: /dev/ttyUSB1, baudrate: 1000000, protocol: 1.0, latency_timer: 20}
+""")
+    text = text.replace("start: {ramp_velocity: 0.5}",
+                        "start: {ramp_velocity: 2.0}\n  fault: {reply_window: 0.5}")
+    path = tmp / "p1.yaml"
+    path.write_text(text)
+    return path
+
+
+def startup(runs: int) -> dict:
+    counts = {"runs": runs, "exit_0": 0, "exit_2_bus_error": 0, "other": 0, "tracebacks": 0}
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        config = two_bus_p1_config(tmp)
+        for seed in range(runs):
+            mock = subprocess.Popen(
+                [sys.executable, "-m", "robotd", "mockbus", "--config", str(config), "--link",
+                 str(tmp / "tty"), "--late-ping", "upper/3:80", "--late-ping", "lower/11:80",
+                 "--short-reads", "0.1", "--seed", str(seed)],
+                stdout=subprocess.PIPE, text=True, cwd=ROOT)
+            try:
+                for _ in range(2):
+                    mock.stdout.readline()
+                out = subprocess.run(
+                    [sys.executable, "-m", "robotd", "run", "--config", str(config), "--port",
+                     f"upper={tmp / 'tty.upper'}", "--port", f"lower={tmp / 'tty.lower'}",
+                     "--socket", str(tmp / "s.sock"), "--choreography",
+                     str(ROOT / "configs" / "choreography" / "op3_reach.yaml"),
+                     "--duration", "0.3"], capture_output=True, text=True, cwd=ROOT,
+                    timeout=120)
+            finally:
+                mock.terminate()
+                mock.wait(timeout=60)
+            log = out.stdout + out.stderr
+            counts["tracebacks"] += "Traceback" in log
+            if out.returncode == 0:
+                counts["exit_0"] += 1
+            elif out.returncode == 2 and re.search(r"bus (upper|lower) \(", log):
+                counts["exit_2_bus_error"] += 1
+            else:
+                counts["other"] += 1
+    return counts
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--startup", type=int, metavar="N",
+                        help="N start-ups under late pings and short reads instead")
+    args = parser.parse_args()
+    print(json.dumps(startup(args.startup) if args.startup else wire_figures()))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,295 @@
+"""What the robot looks like at its initial pose: are its soles flat on the ground, and which way
+does each joint move its limb (with a warning for a left/right pair whose ranges disagree).
+
+The initial pose is `Robot.q0`: the nominal posture, the base upright and lowered until the lowest
+active sole corner touches the ground z = 0 (robot.py `_initial_pose`). World axes: z up; the
+robot's left is found from its left/right joint pairs (x forward, y left when it has none).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from robotd.yamlio import Kind, Source
+
+if TYPE_CHECKING:
+    from robotd.config.schema import RobotConfig
+    from robotd.model.robot import Contact, Robot
+
+# A sole is a flat contact: the solver holds it in the ground plane and keeps the ZMP inside its
+# polygon. 5° lifts the edge of a 10 cm foot by 9 mm, about what a servo's backlash and the
+# sole's rubber take up; more is a sole that stands on an edge, not flat. (A physical tolerance
+# of the contact model, not a size bound: a constant here rather than in robotd.limits.)
+SOLE_TILT_MAX_DEG = 5.0
+SOLE_AREA_MIN = 1e-4  # m² (1 cm²): a smaller sole is a unit mistake (mm read as m), not a foot
+SOLE_GAP_MAX = 0.005  # m: an active sole this far above the ground at the initial pose is not on it
+_TILT_FIX = "give the frame an rpy so its z axis is the sole normal, pointing up out of the ground"
+
+
+def _world_corners(data: pin.Data, contact: Contact) -> np.ndarray:
+    placement = data.oMf[contact.frame_id]
+    return contact.corners @ placement.rotation.T + placement.translation
+
+
+def _tilt_deg(data: pin.Data, contact: Contact) -> float:
+    """Angle between the contact frame's z axis and world up."""
+    return math.degrees(math.acos(float(np.clip(data.oMf[contact.frame_id].rotation[2, 2],
+                                                -1.0, 1.0))))
+
+
+def check_soles(model: pin.Model, q0: np.ndarray, contacts: list[Contact], cfg: RobotConfig,
+                src: Source) -> bool:
+    """Every sole has an area; every contact active at start lies flat (its normal within
+    SOLE_TILT_MAX_DEG of vertical) and on the ground (within SOLE_GAP_MAX) at the initial pose.
+    Records one line per bad contact; True when all are good."""
+    ok = True
+    for c in contacts:
+        area = 0.5 * abs(float(np.sum(c.polygon[:, 0] * np.roll(c.polygon[:, 1], -1)
+                                      - np.roll(c.polygon[:, 0], -1) * c.polygon[:, 1])))
+        if area < SOLE_AREA_MIN:
+            spec = cfg.contacts[c.name]
+            key = "polygon" if spec.polygon is not None else "rectangle"
+            src.problem(("contacts", c.name, key), "sole too small", Kind(
+                text=f"{area * 1e4:.3g} cm²"), f"a sole of at least {SOLE_AREA_MIN * 1e4:g} cm² "
+                "(corners in metres)")
+            ok = False
+    active = [c for c in contacts if c.active]
+    if not active or not ok:
+        return ok
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q0)
+    zero = model.createData()
+    pin.framesForwardKinematics(model, zero, pin.neutral(model))
+    for c in active:
+        path = ("contacts", c.name, "frame")
+        tilt = _tilt_deg(data, c)
+        if tilt > SOLE_TILT_MAX_DEG:
+            flat_at_zero = _tilt_deg(zero, c) <= SOLE_TILT_MAX_DEG
+            fix = ("the nominal posture tilts it (it is flat with every joint at 0): set "
+                   "control.nominal_posture so the sole stays flat, e.g. bend the ankle with the "
+                   "knee" if flat_at_zero else _TILT_FIX)
+            src.problem(path, "sole not flat at the initial pose", Kind(
+                text=f"frame {c.frame!r} with its z axis {tilt:.1f}° from vertical"),
+                f"at most {SOLE_TILT_MAX_DEG:g}°: {fix}")
+            ok = False
+    for c in active if ok else ():  # (a tilted sole's low corner placed the others: no gaps)
+        path = ("contacts", c.name, "frame")
+        gap = float(np.min(_world_corners(data, c)[:, 2]))
+        if gap > SOLE_GAP_MAX:
+            src.problem(path, "active at start but not on the ground at the initial pose",
+                        Kind(text=f"frame {c.frame!r} {1e3 * gap:.1f} mm above it"),
+                        f"at most {1e3 * SOLE_GAP_MAX:g} mm: a nominal_posture with the active "
+                        "soles level, or `active: false`")
+            ok = False
+    return ok
+
+
+# --- bend directions ------------------------------------------------------------------------
+
+# a side token: l/r/left/right as a word (l_knee, knee_left), or capitalised in camel case
+# (LKnee, kneeLeft, LEFT_KNEE)
+_SIDE = re.compile(r"(?<![A-Za-z])(?:left|right|l|r)(?![a-z])"
+                   r"|(?<![A-Z])(?:LEFT|RIGHT|Left|Right)(?![a-z])"
+                   r"|(?<![A-Z])[LR](?=[A-Z][a-z]|[^A-Za-z]|$)")
+_SWAP = {"l": "r", "r": "l", "left": "right", "right": "left"}
+
+
+def _mirror_name(name: str) -> list[str]:
+    """Names `name` would have on the other side: each side token (l/r, left/right as a prefix,
+    suffix or word, `Left`/`Right`, or L/R before a capital) swapped, one at a time."""
+    out = []
+    for m in _SIDE.finditer(name):
+        token = m.group(0)
+        other = _SWAP[token.lower()]
+        if token.isupper():
+            other = other.upper()
+        elif token[0].isupper():
+            other = other.capitalize()
+        out.append(name[:m.start()] + other + name[m.end():])
+    return out
+
+
+def _side(name: str) -> str | None:
+    m = _SIDE.search(name)
+    return None if m is None else m.group(0)[0].lower()
+
+
+@dataclass(frozen=True)
+class Bend:
+    """Which way a joint's positive direction moves its limb at the initial pose."""
+
+    joint: str
+    kind: str  # pitch (axis lateral), roll (axis forward), yaw (axis vertical), slide (prismatic)
+    plus: str  # where + moves the limb's far end: forward, up, left, …; or turns/tilts/slides …
+    minus: str  # and −
+    lower: float  # the joint's range [rad or m]
+    upper: float
+    motion: np.ndarray  # world velocity of the limb's far end (its mass centre) per unit +
+    position: np.ndarray  # joint origin, world
+
+    @property
+    def range_words(self) -> str:
+        """The range in the terms of `plus` and `minus`."""
+        lo, hi = self.lower, self.upper
+        if lo >= 0:
+            return f"{self.plus} {lo:.2f} to {hi:.2f}"
+        if hi <= 0:
+            return f"{self.minus} {abs(hi):.2f} to {-lo:.2f}"
+        return f"{self.plus} {hi:.2f} / {self.minus} {-lo:.2f}"
+
+
+@dataclass(frozen=True)
+class Axes:
+    """The robot's own directions in the world at the initial pose."""
+
+    forward: np.ndarray
+    left: np.ndarray
+    up: np.ndarray
+    mid: np.ndarray  # a point of its sagittal plane
+
+
+def _pairs(names: list[str], positions: dict[str, np.ndarray]) -> list[tuple[str, str]]:
+    """(left, right) joint pairs, by name, else by positions mirrored in the base's y."""
+    pairs: list[tuple[str, str]] = []
+    used: set[str] = set()
+    for n in names:
+        for other in _mirror_name(n):
+            if other in positions and other != n and n not in used and other not in used:
+                left, right = (n, other) if _side(n) == "l" else (other, n)
+                pairs.append((left, right))
+                used.update((n, other))
+    rest = [n for n in names if n not in used]
+    for n in rest:
+        p = positions[n]
+        if n in used or abs(p[1]) < 0.005:
+            continue
+        mirrored = p * np.array([1.0, -1.0, 1.0])
+        for other in rest:
+            if other not in used and other != n and np.linalg.norm(positions[other] - mirrored) \
+                    < 0.002:
+                pairs.append((n, other) if p[1] > 0 else (other, n))
+                used.update((n, other))
+                break
+    return pairs
+
+
+def _subtree_com(model: pin.Model, data: pin.Data, jid: int) -> np.ndarray | None:
+    total, moment = 0.0, np.zeros(3)
+    for k in model.subtrees[jid]:
+        inertia = model.inertias[k]
+        total += inertia.mass
+        moment += inertia.mass * (data.oMi[k].act(inertia.lever))
+    return moment / total if total > 0 else None
+
+
+@dataclass(frozen=True)
+class Bends:
+    bends: list[Bend]  # every revolute or prismatic joint, model order
+    pairs: list[tuple[str, str]]  # (left, right) joint names
+    axes: Axes
+
+
+def bend_directions(robot: Robot) -> Bends:
+    """For every revolute or prismatic joint (actuated and passive, model order): which way +
+    moves its limb at the initial pose; and the left/right pairs found."""
+    model, q = robot.model, robot.q0
+    data = model.createData()
+    pin.forwardKinematics(model, data, q)
+    pin.computeJointJacobians(model, data, q)
+    joints = sorted(robot.joints + robot.passive, key=lambda j: j.idx_v)
+    positions, screws, ranges = {}, {}, {}
+    for j in joints:
+        jid = model.getJointId(j.name)
+        positions[j.name] = data.oMi[jid].translation.copy()
+        jac = pin.getJointJacobian(model, data, jid, pin.ReferenceFrame.WORLD)
+        screws[j.name] = (jid, jac[:3, j.idx_v].copy(), jac[3:, j.idx_v].copy())
+        ranges[j.name] = (j.lower, j.upper)
+    pairs = _pairs([j.name for j in joints], positions)
+    axes = _axes(pairs, positions)
+    bends = []
+    for j in joints:
+        jid, lin, ang = screws[j.name]
+        far = _subtree_com(model, data, jid)
+        point = far if far is not None else positions[j.name]
+        motion = lin + np.cross(ang, point)  # velocity of the far end (WORLD: about the origin)
+        bends.append(_describe(j.name, ang, motion, positions[j.name], ranges[j.name], axes))
+    return Bends(bends, pairs, axes)
+
+
+def _axes(pairs: list[tuple[str, str]], positions: dict[str, np.ndarray]) -> Axes:
+    up = np.array([0.0, 0.0, 1.0])
+    diffs = [positions[a] - positions[b] for a, b in pairs]
+    lateral = np.sum([d * np.array([1.0, 1.0, 0.0]) for d in diffs], axis=0) if diffs else None
+    if lateral is None or np.linalg.norm(lateral) < 1e-3:
+        left = np.array([0.0, 1.0, 0.0])
+        mid = np.zeros(3)
+    else:
+        left = lateral / np.linalg.norm(lateral)
+        mid = np.mean([0.5 * (positions[a] + positions[b]) for a, b in pairs], axis=0)
+    return Axes(np.cross(left, up), left, up, mid)
+
+
+def _describe(name: str, ang: np.ndarray, motion: np.ndarray, position: np.ndarray,
+              limits: tuple[float, float], axes: Axes) -> Bend:
+    f, lt, u = axes.forward, axes.left, axes.up
+    lo, hi = limits
+    if np.linalg.norm(ang) < 1e-9:  # prismatic: the direction it slides
+        words = _words(motion, ((f, "forward", "backward"), (lt, "left", "right"),
+                                (u, "up", "down")))
+        return Bend(name, "slide", f"slides {words[0]}", f"slides {words[1]}", lo, hi, motion,
+                    position)
+    comps = np.array([ang @ f, ang @ lt, ang @ u])
+    kind = ("roll", "pitch", "yaw")[int(np.argmax(np.abs(comps)))]
+    if kind == "yaw":
+        plus, minus = ("turns left", "turns right") if comps[2] > 0 else ("turns right",
+                                                                          "turns left")
+        return Bend(name, kind, plus, minus, lo, hi, motion, position)
+    lever = np.linalg.norm(motion)
+    if lever < 1e-3:  # the limb's mass centre on the axis: say how it tilts
+        sign = comps[1] if kind == "pitch" else comps[0]
+        words = ("tilts forward", "tilts backward") if kind == "pitch" else ("tilts right",
+                                                                             "tilts left")
+        plus, minus = words if sign > 0 else words[::-1]
+        return Bend(name, kind, plus, minus, lo, hi, motion, position)
+    side = (f, "forward", "backward") if kind == "pitch" else (lt, "left", "right")
+    plus, minus = _words(motion, (side, (u, "up", "down")))
+    return Bend(name, kind, plus, minus, lo, hi, motion, position)
+
+
+def _words(v: np.ndarray, options: tuple) -> tuple[str, str]:
+    """The (direction, opposite) of the option `v` is most along."""
+    best = max(options, key=lambda o: abs(float(v @ o[0])))
+    axis, pos, neg = best
+    return (pos, neg) if float(v @ axis) > 0 else (neg, pos)
+
+
+def mirror_warnings(found: Bends) -> list[str]:
+    """A line for each left/right pair of joints moving their limbs in the sagittal plane whose
+    ranges, seen on one side, lie on opposite sides of the limb's zero (e.g. a knee whose axis is
+    mirrored against its limits: one knee bends, the other can only hyperextend)."""
+    by_name = {b.joint: b for b in found.bends}
+    lateral = found.axes.left
+    out = []
+    for left, right in found.pairs:
+        a, b = by_name[left], by_name[right]
+        if a.kind != "pitch" or b.kind != "pitch" or np.linalg.norm(a.motion) < 1e-3 or \
+                np.linalg.norm(b.motion) < 1e-3:
+            continue
+        # a mirrored limb moves the same way in the sagittal plane: compare b's range in a's sense
+        mirrored = b.motion - 2 * float(b.motion @ lateral) * lateral
+        same = float(a.motion @ mirrored) > 0
+        lo_b, hi_b = (b.lower, b.upper) if same else (-b.upper, -b.lower)
+        overlap = min(a.upper, hi_b) - max(a.lower, lo_b)
+        if overlap >= 0.5 * min(a.upper - a.lower, b.upper - b.lower):
+            continue
+        out.append(f"joints {left} and {right} are a left/right pair whose ranges move their "
+                   f"limbs to opposite sides ({left}: {a.range_words} rad; {right}: "
+                   f"{b.range_words} rad): one of them likely has its axis mirrored against its "
+                   "range")
+    return out

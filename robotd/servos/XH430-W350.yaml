@@ -1,0 +1,19 @@
+# Dynamixel XH430-W350: figures from the ROBOTIS e-Manual (no-load speed and stall torque at 12 V).
+name: XH430-W350
+model_number: 1010
+protocol: 2.0
+table: x_series
+resolution_ticks: 4096      # ticks over resolution_span_deg
+resolution_span_deg: 360
+center_ticks: 2048          # joint angle 0 (before offset/direction)
+position_min_ticks: 0
+position_max_ticks: 4095
+velocity_unit_rpm: 0.229
+max_speed_rpm: 30  # e-Manual: 30 rpm at 12 V (46 is the XM430-W350's)
+stall_torque_nm: 3.4
+nominal_voltage: 12.0
+# Simulation (robotd/bus/sim), documented approximations, not datasheet figures:
+# reflected rotor inertia, and the position error at which the default position gain drives the
+# motor at full PWM (as the XM430-W350 (same motor and gear); default P gain 800).
+sim_armature_kgm2: 0.045
+sim_saturation_error_deg: 12.4

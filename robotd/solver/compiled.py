@@ -1,0 +1,243 @@
+"""The compiled solver core (`robotd.solver._native`, C++ over Pinocchio in robotd/solver/native)
+behind the Python `solve`'s signature: `control.solver: native` (SolverParams.solver).
+
+The Python tracks and contacts are mirrored into C++ objects when they change (a new set, a
+target changed by `set_trajectory`, a `bind`); each tick is then one call into C++ with (t, q,
+v, warm start), and the Solution comes back as its fields. The model reaches C++ through
+Pinocchio's own serialization of the Python `pin.Model`: exactly the same model.
+
+The module is optional at import: robotd imports without it, and only a solve asked to be
+native reports that it is missing (`NativeUnavailable`, one line saying how to rebuild or to
+fall back to `control.solver: python`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from robotd.errors import UserError
+from robotd.solver.rows import RowStack
+from robotd.solver.tracks.base import Track
+from robotd.solver.tracks.com import ComTrack
+from robotd.solver.tracks.contact import ContactTrack
+from robotd.solver.tracks.orientation import FrameOrientationTrack
+from robotd.solver.tracks.pose import FramePoseTrack
+from robotd.solver.tracks.position import FramePositionTrack
+from robotd.solver.tracks.posture import PostureTrack
+from robotd.solver.trajectory import Trajectory
+
+if TYPE_CHECKING:
+    from robotd.solver.solve import Solution, SolverParams, State, Workspace
+
+try:
+    from robotd.solver import _native
+    _IMPORT_ERROR: str | None = None
+except ImportError as exc:  # not built, or built against another libpinocchio
+    _native = None
+    _IMPORT_ERROR = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+
+
+class NativeUnavailable(UserError):
+    """`control.solver: native` without a loadable compiled core."""
+
+
+def available() -> bool:
+    return _native is not None
+
+
+def require() -> None:
+    """Raise NativeUnavailable (one line: why, how to rebuild, the fallback) unless the compiled
+    core loads."""
+    if _native is None:
+        raise NativeUnavailable(
+            f"control.solver: native, but the compiled solver core robotd.solver._native does not "
+            f"load ({_IMPORT_ERROR}); rebuild it with `pip install -e .` in the source tree (needs "
+            f"a C++17 compiler and CMake), or set control.solver: python")
+
+
+_PRIORITY = {"high": "high", "low": "low", "posture": "posture"}
+
+
+def _trajectory(tr: Trajectory):
+    return _native.Trajectory(tr.times, tr.values, tr._spline or [])
+
+
+def _origin(track: Track, size: int) -> np.ndarray:
+    if track.relative and track.origin is None:
+        raise RuntimeError(f"track {track.name!r} has relative targets but was never bound")
+    return np.zeros(size) if track.origin is None else np.asarray(track.origin, dtype=float)
+
+
+def _vector_target(track: Track):
+    target = _native.VectorTarget()
+    target.trajectory = _trajectory(track.trajectory)
+    target.relative = bool(track.relative)
+    target.origin = _origin(track, track.trajectory.dim).reshape(-1)
+    return target
+
+
+def _orientation_target(track: FrameOrientationTrack):
+    target = _native.OrientationTarget()
+    target.trajectory = _trajectory(track.trajectory)
+    target.relative = bool(track.relative)
+    if track.relative:
+        target.origin = _origin(track, 3)
+    return target
+
+
+def _same_fill(track: Track, kind: type) -> None:
+    """A subclass that computes its rows its own way cannot be mirrored."""
+    if type(track).fill is not kind.fill or type(track).target is not kind.target:
+        raise TypeError(f"track {track.name!r}: {type(track).__name__} overrides how its rows "
+                        f"are made; the native solver mirrors only robotd's own track kinds "
+                        f"(use control.solver: python)")
+
+
+def mirror(track: Track, nv: int):
+    """The C++ twin of one track or contact (its target, gains, weight, clip groups)."""
+    if isinstance(track, ContactTrack):
+        _same_fill(track, ContactTrack)
+        out = _native.ContactTrack()
+        out.frame_id = track.frame_id
+        out.ref_p = np.asarray(track._ref_p, dtype=float)
+        out.ref_r = np.asarray(track._ref_r, dtype=float)
+        out.mu = float(track.contact.mu)
+        out.key = id(track.contact)
+        out.corners_h = np.asarray(track.contact.corners_h, dtype=float)
+        from robotd.solver.torques import ContactSplit  # (torques imports the solver)
+        split = ContactSplit([track])
+        out.split_winv = split.winv
+        out.split_edges = np.array(split.edges[0], dtype=float).reshape(-1, 3)
+    elif isinstance(track, FramePoseTrack):
+        _same_fill(track, FramePoseTrack)
+        out = _native.PoseTrack()
+        out.frame_id = track.frame_id
+        out.position = _vector_target(track.position)
+        out.orientation = _orientation_target(track.orientation)
+    elif isinstance(track, FrameOrientationTrack):
+        _same_fill(track, FrameOrientationTrack)
+        out = _native.OrientationTrack()
+        out.frame_id = track.frame_id
+        out.target = _orientation_target(track)
+        out.axes = [int(a) for a in track.axes]
+    elif isinstance(track, FramePositionTrack):
+        _same_fill(track, FramePositionTrack)
+        out = _native.PositionTrack()
+        out.frame_id = track.frame_id
+        out.target = _vector_target(track)
+    elif isinstance(track, ComTrack):
+        _same_fill(track, ComTrack)
+        out = _native.ComTrack()
+        out.dim = track.dim
+        out.target = _vector_target(track)
+    elif isinstance(track, PostureTrack):
+        _same_fill(track, PostureTrack)
+        out = _native.PostureTrack()
+        out.target = _vector_target(track)
+        out.idx_q = track.idx_q.tolist()
+        out.idx_v = track.idx_v.tolist()
+        out.nv = nv
+    else:
+        raise TypeError(f"track {track.name!r}: the native solver has no {type(track).__name__} "
+                        f"(use control.solver: python)")
+    out.name = track.name
+    out.priority = getattr(_native.Priority, _PRIORITY[track.priority])
+    out.weight = float(track.weight)
+    out.kp, out.kd = float(track.gains.kp), float(track.gains.kd)
+    out.balance = bool(track.balance)
+    out.in_support = bool(track.in_support)
+    out.max_error = float(track.max_error)
+    out.set_clip_groups([(int(a), int(b), float(c)) for a, b, c in track.clip_groups()])
+    if track.report_rows is not None:
+        out.report_a, out.report_b = (int(x) for x in track.report_rows)
+    out.constant_jacobian = bool(track.constant_jacobian)
+    out.n_rows = int(track.n_rows)
+    return out
+
+
+def native_params(params: SolverParams):
+    out = _native.SolverParams()
+    for name in ("dt", "nullspace_damping", "sr_k0", "sr_w0", "consistency", "capture",
+                 "capture_margin", "capture_target", "capture_gain", "zmp_margin", "ground_z",
+                 "limit_iterations", "brake_acceleration", "max_acceleration", "limit_zone",
+                 "limit_scale_min", "com_in_support"):
+        setattr(out, name, getattr(params, name))
+    out.has_max_tilt = params.max_tilt is not None
+    out.max_tilt = 0.0 if params.max_tilt is None else float(params.max_tilt)
+    out.fallback_scales = [float(s) for s in params.fallback_scales]
+    return out
+
+
+class NativeSolver:
+    """The C++ solver of one workspace (its model and joints), and the mirror of the tracks and
+    contacts it was last given."""
+
+    def __init__(self, ws: Workspace):
+        require()
+        robot = ws.robot
+        # Not the workspace itself (it holds this solver: no reference cycle, so the C++
+        # objects go with the workspace instead of waiting for the cycle collector).
+        self.nv = ws.nv
+        self.kin = ws.kin
+        model = _native.load_model(ws.model.saveToString())
+        joints = _native.JointSet()
+        joints.idx_q = ws.idx_q.tolist()
+        joints.idx_v = ws.idx_v.tolist()
+        joints.lower = ws.lower
+        joints.upper = ws.upper
+        joints.max_velocity = np.array([j.max_velocity for j in robot.joints], dtype=float)
+        joints.names = list(ws.names)
+        joints.free = bool(ws.free)
+        joints.mass = float(ws.mass)
+        self.core = _native.Solver(model, joints)
+        self._key: tuple | None = None
+        self._held: tuple = ()  # the mirrored objects: their ids stay unique while kept
+        self._params: tuple | None = None
+
+    def _key_of(self, tracks: Sequence[Track], contacts: Sequence[ContactTrack]) -> tuple:
+        """What the mirror depends on: the contacts' and tracks' identities, the tracks'
+        versions (a new target, a bind), their balance flags and what shapes a row stack."""
+        return (tuple(map(id, contacts)),
+                tuple([(id(t), t.version, t.balance) for t in tracks]),
+                tuple(RowStack.signature_of(tracks)))
+
+    def solve(self, state: State, tracks: Sequence[Track], contacts: Sequence[ContactTrack],
+              params: SolverParams) -> Solution:
+        from robotd.solver.solve import Solution
+
+        key = self._key_of(tracks, contacts)
+        if key != self._key:
+            nv = self.nv
+            self.core.set_problem([mirror(c, nv) for c in contacts],
+                                  [mirror(t, nv) for t in tracks])
+            self._key, self._held = key, (list(tracks), list(contacts))
+        if self._params is None or self._params[0] is not params:
+            self._params = (params, native_params(params))
+        fields = self.core.solve(state.t, state.q, state.v, list(state.active), self._params[1])
+        self.kin.defer(state.q, state.v)  # readers after the tick see this state
+        return Solution(**fields)
+
+
+def forces(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray,
+           contacts: Sequence[ContactTrack]) -> tuple[np.ndarray, np.ndarray] | None:
+    """`torques.generalized_forces` by the compiled core: (τ over all nv, the contacts' wrenches
+    k×6), or None when the workspace has no native solver or its problem is not these contacts
+    (the caller then uses the Python reference). After a native solve at (q, v) it reuses that
+    tick's kinematics, contact Jacobians and, for the θ̈ the check saw, its RNEA."""
+    solver = ws.native
+    if solver is None or solver._key is None or \
+            solver._key[0] != tuple(map(id, contacts)):
+        return None
+    return solver.core.forces(q, v, a)
+
+
+def native_solve(ws: Workspace, state: State, tracks: Sequence[Track],
+                 contacts: Sequence[ContactTrack], params: SolverParams) -> Solution:
+    """`solve` by the compiled core (one per workspace, made on first use)."""
+    solver = ws.native
+    if solver is None:
+        solver = ws.native = NativeSolver(ws)
+    return solver.solve(state, tracks, contacts, params)

@@ -1,0 +1,347 @@
+"""`robotd studio`: the web page (viser) and its panel, over a source of Views.
+
+Sources: `LiveSolver` (standalone: the studio plans the choreography itself) or `Attached` (a
+running daemon's state stream). A drawing thread takes the source's newest View (or the
+timeline's tick while a recording plays) about `LIMITS.studio_scene_hz` times a second and moves
+the scene's nodes; a drag of a gizmo becomes a target change queued to the source. The scene never
+calls the solver and the solver never waits for the scene.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import threading
+import time
+from collections.abc import Sequence
+from concurrent.futures import Future
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+import viser
+
+from robotd.choreography.schema import ChoreographySpec
+from robotd.errors import UserError
+from robotd.limits import LIMITS
+from robotd.model.robot import Robot
+from robotd.studio import keyframes
+from robotd.studio.figure import figure_of
+from robotd.studio.live import Handle, LiveSolver, View
+from robotd.studio.playback import Playback
+from robotd.studio.scene import Scene
+
+log = logging.getLogger("robotd.studio")
+
+
+class Source(Protocol):
+    handles: list[Handle]
+
+    def view(self) -> View | None: ...
+
+    @property
+    def views(self) -> int: ...
+
+    def set_target(self, track: str, value: Sequence[float], duration: float) -> Future: ...
+
+    def stop(self) -> None: ...
+
+
+class Studio:
+    """The studio on `host:port` for `robot`, drawing `source` (and `playback`, if any).
+    `spec` is the choreography being authored (standalone only)."""
+
+    def __init__(self, robot: Robot, source: Source, *, host: str = "127.0.0.1",
+                 port: int = 8080, spec: ChoreographySpec | None = None,
+                 playback: Playback | None = None, save_to: str | None = None):
+        self.robot = robot
+        self.source = source
+        self.spec = spec
+        self.playback = playback
+        self.figure = figure_of(robot)
+        try:
+            self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        except OSError as exc:
+            raise UserError(f"studio: cannot listen on {host}:{port} ({exc.strerror or exc}); "
+                            "allowed: a free port (--port)") from None
+        self.host, self.port = host, self.server.get_port()
+        self.scene = Scene(self.server, robot, self.figure)
+        self.follow = 0.25  # s: a drag's target is reached over this
+        self.message = ""
+        self._stop = threading.Event()
+        self._drawn_views = -1
+        self._play_i = 0
+        self._playing = False
+        self._play_clock: float | None = None
+        self._bound_handles: list[Handle] | None = None
+        self._camera()
+        self._panel(save_to)
+        if isinstance(source, LiveSolver):
+            source.on_error = self._say
+        self._thread = threading.Thread(target=self._draw_loop, name="studio-draw", daemon=True)
+        self._thread.start()
+
+    @property
+    def url(self) -> str:
+        host = "localhost" if self.host in ("0.0.0.0", "::", "") else self.host
+        return f"http://{host}:{self.port}"
+
+    def _camera(self) -> None:
+        h = self.figure.height
+        cam = self.server.initial_camera
+        cam.position = (0.95 * h, -0.85 * h, 0.62 * h)
+        cam.look_at = (0.12 * h, 0.0, 0.42 * h)
+        cam.up = (0.0, 0.0, 1.0)
+
+    # --- the panel ----------------------------------------------------------------------------
+    def _panel(self, save_to: str | None) -> None:
+        gui = self.server.gui
+        gui.configure_theme(control_width="large")
+        gui.add_markdown(f"**robotd studio** — {self.robot.name}  \n"
+                         f"figure: {self.figure.source}")
+        self.info = gui.add_markdown("starting …")
+        with gui.add_folder("Live"):
+            live = isinstance(self.source, LiveSolver)
+            self.run_box = gui.add_checkbox("run", True, disabled=not live,
+                                            hint="untick: the solver stops stepping")
+            self.run_box.on_update(lambda _: self._freeze())
+            restart = gui.add_button("restart choreography", disabled=not live)
+            restart.on_click(lambda _: self._restart())
+            self.ghost_box = gui.add_checkbox("kinematic-only ghost", True,
+                                              hint="the same tracks planned without consistency")
+            self.follow_in = gui.add_slider("drag follows in (s)", 0.05, 2.0, 0.05, self.follow)
+            self.follow_in.on_update(lambda _: setattr(self, "follow", self.follow_in.value))
+        if self.playback is not None:
+            with gui.add_folder("Timeline"):
+                gui.add_markdown(self.playback.describe())
+                self.show_rec = gui.add_checkbox("show the recording", True)
+                self.play_btn = gui.add_button("play / pause")
+                self.play_btn.on_click(lambda _: self._toggle_play())
+                self.scrub = gui.add_slider("tick", 0, max(self.playback.ticks - 1, 1), 1, 0)
+                self.scrub.on_update(lambda _: self._scrubbed())
+                self.speed = gui.add_slider("speed", 0.1, 2.0, 0.1, 1.0)
+        if self.spec is not None:
+            with gui.add_folder("Keyframes"):
+                self.cap_t = gui.add_number("capture at t (s)", self._next_time(), min=0.0,
+                                            step=0.1)
+                cap = gui.add_button("capture the current targets")
+                cap.on_click(lambda _: self._capture())
+                self.kf_list = gui.add_dropdown("keyframe", self._kf_options())
+                self.kf_time = gui.add_number("its time (s)", 0.0, min=0.0, step=0.1)
+                self.kf_list.on_update(lambda _: self._kf_selected())
+                move = gui.add_button("set its time")
+                move.on_click(lambda _: self._kf_move())
+                drop = gui.add_button("delete it")
+                drop.on_click(lambda _: self._kf_delete())
+                play = gui.add_button("run the keyframes (from t = 0)")
+                play.on_click(lambda _: self._run_spec())
+                self.save_path = gui.add_text("file", save_to or "studio.yaml")
+                save = gui.add_button("save choreography YAML")
+                save.on_click(lambda _: self._save())
+        self.msg = gui.add_markdown("")
+
+    def _say(self, line: str) -> None:
+        self.message = line
+        with contextlib.suppress(Exception):  # the panel may be gone (closing)
+            self.msg.content = line.replace("*", "\\*")
+
+    def _freeze(self) -> None:
+        if isinstance(self.source, LiveSolver):
+            self.source.freeze(not self.run_box.value)
+
+    def _restart(self) -> None:
+        if isinstance(self.source, LiveSolver):
+            self.source.restart()
+            self._bound_handles = None
+
+    # --- keyframes ----------------------------------------------------------------------------
+    def _next_time(self) -> float:
+        assert self.spec is not None
+        rows = keyframes.keyframe_list(self.spec)
+        return round(rows[-1][2] + 1.0, 3) if rows else 0.0
+
+    def _kf_options(self) -> list[str]:
+        assert self.spec is not None
+        rows = keyframes.keyframe_list(self.spec)
+        return [f"{name}[{i}] @ {t:g} s" for name, i, t in rows] or ["(none)"]
+
+    def _kf_key(self) -> tuple[str, int] | None:
+        text = self.kf_list.value
+        if "[" not in text:
+            return None
+        name, _, rest = text.rpartition("[")
+        return name, int(rest.split("]")[0])
+
+    def _kf_refresh(self) -> None:
+        self.kf_list.options = self._kf_options()
+
+    def _kf_selected(self) -> None:
+        key = self._kf_key()
+        if key is not None and self.spec is not None:
+            self.kf_time.value = float(self.spec.tracks[key[0]].keyframes[key[1]][0])
+
+    def capture(self, t: float) -> list[str]:
+        """Keyframes at `t` of every authored track at its live target (the panel's button)."""
+        if not isinstance(self.source, LiveSolver) or self.spec is None:
+            raise UserError("capture: only in the standalone studio (with a choreography)")
+        self.spec, names = keyframes.capture(self.spec, self.source.motion, t)
+        self._kf_refresh()
+        return names
+
+    def _capture(self) -> None:
+        try:
+            t = float(self.cap_t.value)
+            names = self.capture(t)
+            self.cap_t.value = round(t + 1.0, 3)
+            self._say(f"captured {', '.join(names) or 'no track'} at t = {t:g} s")
+        except UserError as exc:
+            self._say(" ".join(exc.lines))
+
+    def _kf_move(self) -> None:
+        key = self._kf_key()
+        if key is None or self.spec is None:
+            return
+        try:
+            self.spec = keyframes.move_keyframe(self.spec, key[0], key[1], self.kf_time.value)
+            self._kf_refresh()
+            self._say(f"{key[0]}[{key[1]}] now at {self.kf_time.value:g} s")
+        except UserError as exc:
+            self._say(" ".join(exc.lines))
+
+    def _kf_delete(self) -> None:
+        key = self._kf_key()
+        if key is None or self.spec is None:
+            return
+        try:
+            self.spec = keyframes.delete_keyframe(self.spec, *key)
+            self._kf_refresh()
+        except UserError as exc:
+            self._say(" ".join(exc.lines))
+
+    def _run_spec(self) -> None:
+        if self.spec is None or not isinstance(self.source, LiveSolver):
+            return
+        try:
+            self.source.replace(keyframes.build(self.spec, self.robot))
+            self._bound_handles = None
+            self._say("running the keyframes from t = 0")
+        except UserError as exc:
+            self._say(" ".join(exc.lines))
+
+    def save(self, path: str | Path) -> Path:
+        """Write the authored choreography (checked by loading it as generate would)."""
+        if self.spec is None:
+            raise UserError("save: no choreography is being authored")
+        keyframes.save(self.spec, path, self.robot)
+        return Path(path)
+
+    def _save(self) -> None:
+        try:
+            path = self.save(self.save_path.value)
+            self._say(f"saved {path} (robotd generate CONFIG {path} -o out.npz)")
+        except UserError as exc:
+            self._say(" ".join(exc.lines))
+        except OSError as exc:
+            self._say(f"{self.save_path.value}: cannot write ({exc.strerror or exc})")
+
+    # --- timeline -----------------------------------------------------------------------------
+    def _toggle_play(self) -> None:
+        self._playing = not self._playing
+        self._play_clock = None
+
+    def _scrubbed(self) -> None:
+        self._play_i = int(self.scrub.value)
+
+    # --- drags --------------------------------------------------------------------------------
+    def drag(self, h: Handle, position: np.ndarray, rotation: np.ndarray | None) -> Future:
+        """A gizmo of `h` moved to `position` / `rotation` (world): its target goes there."""
+        value = h.to_value(position, rotation)
+        fut = self.source.set_target(h.name, value, self.follow)
+        fut.add_done_callback(self._drag_done)
+        return fut
+
+    def _drag_done(self, fut: Future) -> None:
+        exc = fut.exception()
+        if isinstance(exc, UserError):
+            self._say(" ".join(exc.lines))
+        elif exc is not None:
+            self._say(f"target: {exc}")
+
+    def _on_drag(self, h: Handle, position: np.ndarray, rotation: np.ndarray,
+                 phase: str) -> None:
+        self.drag(h, position, rotation if h.turns else None)
+
+    # --- drawing ------------------------------------------------------------------------------
+    def _draw_loop(self) -> None:
+        period = 1.0 / LIMITS.studio_scene_hz
+        while not self._stop.wait(period):
+            try:
+                self.draw_once()
+            except Exception:  # noqa: BLE001 - the page stays up; the error is logged
+                log.exception("studio: drawing failed")
+                time.sleep(1.0)
+
+    def draw_once(self) -> View | None:
+        """Draw the newest View if it is new (the drawing thread; tests call it too)."""
+        hs = self.source.handles
+        if hs is not self._bound_handles:
+            self.scene.gizmos(hs, self._on_drag)
+            self._bound_handles = hs
+        view = self._playback_view()
+        if view is None:
+            n = self.source.views
+            if n == self._drawn_views:
+                return None
+            self._drawn_views = n
+            view = self.source.view()
+            if view is None:
+                return None
+            if not self.ghost_box.value:
+                view = _without_ghost(view)
+        else:
+            self._drawn_views = -1
+        self.scene.draw(view)
+        self._info(view)
+        return view
+
+    def _playback_view(self) -> View | None:
+        pb = self.playback
+        if pb is None or not self.show_rec.value:
+            return None
+        if self._playing:
+            now = time.monotonic()
+            if self._play_clock is None:
+                self._play_clock, self._play_t = now, float(pb.main.t[self._play_i])
+            t = self._play_t + (now - self._play_clock) * float(self.speed.value)
+            if t > pb.main.t[-1]:
+                self._play_clock, self._play_t, t = now, float(pb.main.t[0]), float(pb.main.t[0])
+            self._play_i = pb.index_at(t)
+            with contextlib.suppress(Exception):
+                self.scrub.value = self._play_i
+        return pb.view(self._play_i)
+
+    def _info(self, view: View) -> None:
+        words = [f"**{view.label}** t = {view.t:.2f} s"]
+        if view.realtime is not None:
+            words.append(f"({view.realtime:.2f}× real time)")
+        words.append("✔ valid" if view.valid else "✘ **invalid**")
+        if view.failed:
+            words.append("checks failed: " + ", ".join(view.failed))
+        if view.corrected:
+            words.append("corrected")
+        if view.gave_way:
+            words.append("gave way: " + ", ".join(view.gave_way))
+        self.info.content = "  \n".join([" ".join(words[:2]), " · ".join(words[2:])])
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+        self.source.stop()
+        with contextlib.suppress(Exception):
+            self.server.stop()
+
+
+def _without_ghost(view: View) -> View:
+    import dataclasses
+
+    return dataclasses.replace(view, ghost=None)

@@ -1,0 +1,120 @@
+"""`robotd studio CONFIG [CHOREO]` and `robotd studio --attach SOCKET`: build the source, serve
+the page, print its address, run until Ctrl-C or SIGTERM."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from dataclasses import dataclass
+
+from robotd.errors import UserError
+
+
+@dataclass(frozen=True)
+class StudioArgs:
+    """What `robotd studio` was asked (the CLI's arguments, typed)."""
+
+    config: str | None
+    choreography: str | None = None
+    host: str = "127.0.0.1"
+    port: int = 8080
+    attach: str | None = None
+    recordings: tuple[str, ...] = ()
+    balance: bool = True
+    ghost: bool = True
+    save: str | None = None
+    rate: float | None = None
+
+
+def studio_args(ns: argparse.Namespace) -> StudioArgs:
+    return StudioArgs(ns.config, ns.choreography, ns.host, ns.port, ns.attach,
+                      tuple(ns.recording or ()), not ns.no_balance, not ns.no_ghost, ns.save,
+                      ns.rate)
+
+
+def need_viser() -> None:
+    try:
+        import viser  # noqa: F401
+    except ImportError:
+        raise UserError("robotd studio needs viser: pip install 'robotd[studio]'") from None
+
+
+def open_studio(a: StudioArgs):  # noqa: ANN201 - returns a Studio (viser imported late)
+    """The Studio for these arguments, serving (the caller closes it)."""
+    need_viser()
+    from robotd.cli_common import choreography_for
+    from robotd.model.robot import load_robot
+    from robotd.solver import SolverParams
+    from robotd.studio import keyframes
+    from robotd.studio.app import Studio
+    from robotd.studio.playback import Playback, read_recording
+
+    if not 1 <= a.port <= 65535:
+        raise UserError(f"--port: {a.port}; allowed: 1 to 65535")
+    if a.rate is not None and not 1 <= a.rate <= 2000:
+        raise UserError(f"--rate: out of range (got {a.rate:g}, expected 1 to 2000 Hz)")
+    if a.attach is not None:
+        from robotd.studio.attach import Attached
+
+        source = Attached(a.attach, a.config)
+        robot = source.robot
+        if a.recordings:
+            raise UserError("--recording: not with --attach (open recordings in a standalone "
+                            "studio)")
+        return Studio(robot, source, host=a.host, port=a.port)
+    if a.config is None:
+        raise UserError("robotd studio: give a robot CONFIG (or --attach SOCKET)")
+    robot = load_robot(a.config)
+    if a.choreography is not None:
+        spec = keyframes.read_spec(a.choreography)
+        choreography = choreography_for(robot, a.choreography)
+    elif robot.config.choreography is not None:
+        path = str((robot.path.parent / robot.config.choreography).resolve())
+        spec = keyframes.read_spec(path)
+        choreography = choreography_for(robot, path)
+    else:
+        spec = keyframes.default_spec(robot)
+        choreography = keyframes.build(spec, robot)
+    if not a.balance:
+        spec.balance = False
+        choreography.balance = False
+    playback = Playback([read_recording(p, robot) for p in a.recordings]) \
+        if a.recordings else None
+    params = SolverParams.from_robot(robot, a.rate)
+    from robotd.studio.live import LiveSolver
+
+    source = LiveSolver(robot, choreography, params, ghost=a.ghost)
+    source.start()
+    try:
+        save_to = a.save or f"{choreography.name}_studio.yaml"
+        return Studio(robot, source, host=a.host, port=a.port, spec=spec, playback=playback,
+                      save_to=save_to)
+    except BaseException:
+        source.stop()
+        raise
+
+
+def main(a: StudioArgs) -> int:
+    studio = open_studio(a)
+    done = threading.Event()
+
+    def stop(signum: int, frame: object) -> None:
+        done.set()
+
+    old = signal.signal(signal.SIGTERM, stop)
+    try:
+        print(f"robotd studio: {studio.url}  ({studio.robot.name}; Ctrl-C to stop)", flush=True)
+        if a.host in ("127.0.0.1", "localhost"):
+            print(f"  from another machine: ssh -N -L {studio.port}:localhost:{studio.port} "
+                  f"USER@THIS-HOST, then open http://localhost:{studio.port}", flush=True)
+        while not done.wait(0.5):
+            pass
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        studio.close()
+    print("robotd studio: stopped", file=sys.stderr)
+    return 0

@@ -1,0 +1,148 @@
+"""The control socket's state stream (`subscribe`) and `robotd studio --attach` on a daemon.
+
+No rates are asserted: frames are counted against the snapshots published (at most one frame per
+snapshot and subscriber, one encode per snapshot), and waits are for what the daemon reports."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import socket
+import time
+
+import numpy as np
+import pytest
+
+from robotd.daemon.server import ControlServer
+from robotd.limits import LIMITS
+from robotd.robotctl import connect
+from tests.test_hostile_socket import FakeDaemon
+
+HANG = 120.0
+
+
+def _lines(s: socket.socket, n: int, timeout: float = HANG) -> list[dict]:
+    s.settimeout(timeout)
+    f = s.makefile("rb")
+    return [json.loads(f.readline()) for _ in range(n)]
+
+
+@pytest.fixture
+def served(tmp_path):
+    daemon = FakeDaemon(publish_every=0.01)
+    limits = dataclasses.replace(LIMITS, stream_subscribers=2, reply_backlog_bytes=4096)
+    server = ControlServer(daemon, tmp_path / "s.sock", limits=limits)
+    server.start()
+    yield daemon, server, str(tmp_path / "s.sock")
+    server.stop()
+    daemon._stop.set()
+
+
+def _subscriber(path: str, rate: float = 30.0) -> socket.socket:
+    s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    s.settimeout(HANG)
+    connect(s, path)
+    s.sendall(json.dumps({"cmd": "subscribe", "rate": rate}).encode() + b"\n")
+    return s
+
+
+def test_subscribe_streams_each_snapshot_once_encoded_once(served):
+    daemon, server, path = served
+    a, b = _subscriber(path), _subscriber(path)
+    try:
+        hello_a, *frames_a = _lines(a, 6)
+        hello_b, *frames_b = _lines(b, 6)
+        assert hello_a["ok"] and hello_a["stream"] == "state" and hello_a["joints"] == []
+        for frames in (frames_a, frames_b):
+            assert all(f["stream"] == "state" and f["state"] == "running" for f in frames)
+            nows = [f["now"] for f in frames]
+            assert nows == sorted(nows) and len(set(nows)) == len(nows)  # no snapshot twice
+        assert server.stream_formatted <= daemon.published
+        assert server.frames <= 2 * server.stream_formatted
+    finally:
+        a.close()
+        b.close()
+
+
+def test_subscribers_are_bounded_and_the_rate_checked(served):
+    _, server, path = served
+    subs = [_subscriber(path) for _ in range(2)]
+    try:
+        for s in subs:
+            assert _lines(s, 1)[0]["ok"]
+        extra = _subscriber(path)
+        reply = _lines(extra, 1)[0]
+        assert not reply["ok"] and "limits.stream_subscribers" in reply["error"]
+        extra.close()
+        fast = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        connect(fast, path)
+        fast.sendall(b'{"cmd": "subscribe", "rate": 1000}\n')
+        reply = _lines(fast, 1)[0]
+        assert not reply["ok"] and "subscribe.rate" in reply["error"] and "1000" in reply["error"]
+        fast.close()
+    finally:
+        for s in subs:
+            s.close()
+
+
+def test_a_subscriber_that_does_not_read_is_closed(served):
+    daemon, server, path = served
+    s = _subscriber(path)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1024)
+    try:
+        t0 = time.monotonic()
+        while server.open_connections and time.monotonic() - t0 < HANG:
+            time.sleep(0.05)  # frames pile up in the kernel, then in the server's buffer
+        assert server.open_connections == 0
+    finally:
+        s.close()
+
+
+# --- a daemon on the mock bus -----------------------------------------------------------------
+def test_attach_follows_a_daemon_and_sends_drags(tmp_path):
+    from tests.test_daemon import Rig
+
+    pytest.importorskip("viser")
+    from robotd.studio.attach import Attached
+
+    rig = Rig(tmp_path)
+    att = None
+    try:
+        rig.wait_state("running")
+        att = Attached(str(rig.sock))
+        assert att.robot.name == "robotis_op3"
+
+        def wait_view(ok, what: str):
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < HANG:
+                v = att.view()
+                if v is not None and ok(v):
+                    return v
+                assert not att.closed.is_set(), rig.output()
+                time.sleep(0.05)
+            raise AssertionError(f"no view with {what}\n{rig.output()}")
+
+        first = wait_view(lambda v: v.present is not None, "present angles")
+        st = rig.ctl(cmd="status")
+        planned = np.array([s["planned"] for s in st["servos"]])
+        later = wait_view(lambda v: v.t > first.t, "a later time")
+        assert np.allclose(later.q[att.idx_q], planned, atol=0.2)  # the daemon's pose
+        # the loop's stream view: the whole configuration (base included), CoM and support
+        assert later.com is not None and len(later.polygon) >= 3
+        assert not np.allclose(later.q, att.robot.q0)
+        assert first.label.startswith("robotd running")
+        # a drag: the daemon's target moves, and the planned right arm follows
+        arm = [i for i, j in enumerate(att.robot.joints) if j.name.startswith("r_sho")]
+        idx = np.array([att.robot.joints[i].idx_q for i in arm])
+        before = later.q[idx].copy()
+        reply = att.set_target("right_hand", [0.0, 0.0, 0.06], 0.3).result(timeout=HANG)
+        assert reply["ok"] and reply["to"] == [0.0, 0.0, 0.06]
+        after = wait_view(lambda v: v.t > later.t + 1.0, "a second later")
+        assert np.abs(after.q[idx] - before).max() > 0.02
+        refused = att.set_target("nowhere", [0.0], 0.3)
+        with pytest.raises(Exception, match="nowhere"):
+            refused.result(timeout=HANG)
+    finally:
+        if att is not None:
+            att.stop()
+        assert rig.stop() == 0
