@@ -146,10 +146,10 @@ def rig_factory(tmp_path):
 
     yield make
     for rig in rigs:
-        if rig.daemon.poll() is None:
-            rig.daemon.kill()
-        if rig.mock.poll() is None:
-            rig.mock.kill()
+        for p in (rig.daemon, rig.mock):
+            if p.poll() is None:
+                p.kill()
+                p.wait(timeout=HANG)
 
 
 def test_start_ramp_run_target_record_and_stop(rig_factory, tmp_path):

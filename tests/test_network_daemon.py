@@ -24,7 +24,10 @@ pytest.importorskip("rosbags")
 
 from robotd.network import keys, messages  # noqa: E402
 from robotd.robotctl import connect  # noqa: E402
-from tests.test_daemon import HANG, ROOT, Rig, fast_config  # noqa: E402
+from tests import test_daemon  # noqa: E402
+from tests.test_daemon import HANG, ROOT, fast_config  # noqa: E402
+
+rig_factory = test_daemon.rig_factory  # the same fixture: Rigs made and always cleaned up
 
 
 def free_port() -> int:
@@ -188,23 +191,6 @@ def threads(pid: int) -> list[str]:
         with contextlib.suppress(OSError):
             out.append((task / "comm").read_text().strip())
     return out
-
-
-@pytest.fixture
-def rig_factory(tmp_path):
-    rigs = []
-
-    def make(**kw) -> Rig:
-        rig = Rig(tmp_path, **kw)
-        rigs.append(rig)
-        return rig
-
-    yield make
-    for rig in rigs:
-        for p in (rig.daemon, rig.mock):
-            if p.poll() is None:
-                p.kill()
-                p.wait(timeout=HANG)
 
 
 def publish_target(session, prefix: str, track: str, ros_type: str, data: bytes,
