@@ -9,7 +9,7 @@ import pytest
 
 from robotd.errors import ConfigError
 from robotd.model import load_robot
-from tests.conftest import CONFIGS, OP3_URDF, write_yaml
+from tests.conftest import CONFIGS, OP3_URDF, run_robotd, write_yaml
 
 LINE = re.compile(r"^(?P<file>[^:]+):(?P<line>\d+): (?P<path>\S+): (?P<msg>.+)$")
 
@@ -414,3 +414,12 @@ def test_a_broken_frame_gives_no_second_line_at_its_contact(tmp_path, mini):
     mini["frames"]["l_sole"]["parent"] = "l_lg"
     lines = problems(tmp_path, mini)
     assert len(lines) == 1 and "frames.l_sole.parent" in lines[0], lines
+
+
+def test_an_inertia_negative_by_a_rounding_error_is_one_line(tmp_path, mini):
+    """izz = -2e-80 (a hypothesis find): within the eigenvalue tolerance, but Pinocchio refuses
+    any negative moment with a RuntimeError; the loader says so in one line first."""
+    mini["model"]["links"][1]["inertia"] = [0.001, 0, 0, 0.001, 0, -2.085674115216344e-80]
+    r = run_robotd("check", write_yaml(tmp_path / "m.yaml", mini))
+    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0, r.stderr
+    assert "model.links[1].inertia" in r.stderr and "negative principal moment" in r.stderr

@@ -59,6 +59,9 @@ def inertia_problem(mass: float, inertia: tuple[float, ...]) -> str | None:
     if mass == 0:
         return "inertia without mass" if any(inertia) else None
     ixx, ixy, ixz, iyy, iyz, izz = inertia
+    if min(ixx, iyy, izz) < 0:  # even by a rounding error: Pinocchio refuses it
+        return ("not a physical inertia (a negative principal moment: ixx, iyy and izz must be "
+                ">= 0)")
     eig = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
     tol = 1e-12 + 1e-9 * float(np.max(np.abs(eig)))
     if eig[0] < -tol or eig[2] > eig[0] + eig[1] + tol:
