@@ -30,22 +30,19 @@ from pathlib import Path
 
 import numpy as np
 
-from robotd.bus.dynamixel import DynamixelBus, Wire
-from robotd.bus.mock import MockBus
-from robotd.bus.mock.pty import PtyServer
-from robotd.bus.multi import MultiBus
-from robotd.model.robot import Joint
-from robotd.servos.model import servo_models
-
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from robotd.bus.dynamixel import DynamixelBus, Wire  # noqa: E402
+from robotd.bus.mock import MockBus  # noqa: E402
+from robotd.bus.mock.pty import PtyServer  # noqa: E402
+from robotd.bus.multi import MultiBus  # noqa: E402
+from robotd.model.robot import Joint  # noqa: E402
+from tests.test_buses import chain as joints  # noqa: E402
+from tests.test_buses import two_bus_text  # noqa: E402
+
 BAUD = 57_600
 TICKS = 40
-
-
-def joints(spec: list[tuple[int, str]], bus: str = "bus") -> list[Joint]:
-    models = servo_models()
-    return [Joint(f"j{i}", k, k, -1.0, 1.0, 5.0, models[m], i, bus=bus)
-            for k, (i, m) in enumerate(spec)]
 
 
 def serve(js: list[Joint]) -> tuple[PtyServer, str]:
@@ -140,22 +137,9 @@ def wire_figures() -> dict:
 
 
 def two_bus_p1_config(tmp: Path) -> Path:
-    """op3.yaml on two Protocol 1.0 buses of MX-28(1.0) (as tests/test_buses.py builds it)."""
-    upper = {1, 2, 3, 4, 5, 6, 19, 20}
-    text = (ROOT / "configs" / "op3.yaml").read_text()
-    text = re.sub(r"\{id: (\d+),", lambda m: "{id: " + m[1] + ", bus: " + (
-        "upper" if int(m[1]) in upper else "lower") + ",", text)
-    text = text.replace("servo: XM430-W350", "servo: MX-28(1.0)")
-    bus = re.search(r"\nbus:\n(  .*\n)+", text)
-    text = text.replace(bus.group(0), """
-buses:
-  upper: {port: /dev/ttyUSB0, baudrate: 1000000, protocol: 1.0, latency_timer: 20}
-  lower: {port: /dev/ttyUSB1, baudrate: 1000000, protocol: 1.0, latency_timer: 20}
-""")
-    text = text.replace("start: {ramp_velocity: 0.5}",
-                        "start: {ramp_velocity: 2.0}\n  fault: {reply_window: 0.5}")
+    """op3.yaml on two Protocol 1.0 buses of MX-28(1.0) (tests/test_buses.py's config)."""
     path = tmp / "p1.yaml"
-    path.write_text(text)
+    path.write_text(two_bus_text(servo="MX-28(1.0)", protocol=1.0, baud=1_000_000))
     return path
 
 

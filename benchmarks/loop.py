@@ -27,6 +27,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import IO
 
 from robotd.robotctl import request
 
@@ -71,6 +72,36 @@ def robot_file(solver: str, read_every: int = 1, baudrate: int | None = None) ->
     return text
 
 
+def start(config: Path, tmp: Path, choreography: Path, rate: float,
+          *mock_args: str) -> tuple[subprocess.Popen, subprocess.Popen, IO[str]]:
+    """`robotd mockbus` for `config` (with `mock_args`) and `robotd run` on its pty at `rate`,
+    its socket tmp/robotd.sock and its stderr tmp/robotd.err (`last_error`): (mock, daemon,
+    that file)."""
+    mock = subprocess.Popen([sys.executable, "-m", "robotd", "mockbus", "--config", str(config),
+                             *mock_args], stdout=subprocess.PIPE, text=True)
+    pty = mock.stdout.readline().strip()
+    err = (tmp / "robotd.err").open("w")
+    daemon = subprocess.Popen([sys.executable, "-m", "robotd", "run", "--config", str(config),
+                               "--port", pty, "--socket", str(tmp / "robotd.sock"),
+                               "--choreography", str(choreography), "--rate", str(rate)],
+                              stdout=subprocess.DEVNULL, stderr=err)
+    return mock, daemon, err
+
+
+def stop(mock: subprocess.Popen, daemon: subprocess.Popen, err: IO[str]) -> None:
+    """The daemon stopped as SIGTERM does, then the mock."""
+    daemon.send_signal(signal.SIGTERM)
+    daemon.wait(timeout=60)
+    mock.terminate()
+    mock.wait(timeout=10)
+    err.close()
+
+
+def last_error(tmp: Path) -> str:
+    """The daemon's last line on stderr (`start`)."""
+    return ((tmp / "robotd.err").read_text().strip().splitlines() or ["?"])[-1]
+
+
 def run(rate: float, seconds: float, read_every: int = 1, baudrate: int | None = None,
         solver: str = "python") -> dict:
     tmp = Path(tempfile.mkdtemp())
@@ -78,14 +109,7 @@ def run(rate: float, seconds: float, read_every: int = 1, baudrate: int | None =
     config = tmp / "op3.yaml"
     text = robot_file(solver, read_every, baudrate)
     config.write_text(text)
-    mock = subprocess.Popen([sys.executable, "-m", "robotd", "mockbus", "--config", str(config)],
-                            stdout=subprocess.PIPE, text=True)
-    pty = mock.stdout.readline().strip()
-    err = (tmp / "robotd.err").open("w")
-    daemon = subprocess.Popen([sys.executable, "-m", "robotd", "run", "--config", str(config),
-                               "--port", pty, "--socket", str(sock), "--choreography",
-                               str(CHOREO), "--rate", str(rate)],
-                              stdout=subprocess.DEVNULL, stderr=err)
+    mock, daemon, err = start(config, tmp, CHOREO, rate)
     try:
         deadline = time.monotonic() + STARTUP_SECONDS
         while True:
@@ -98,8 +122,7 @@ def run(rate: float, seconds: float, read_every: int = 1, baudrate: int | None =
             except (FileNotFoundError, ConnectionRefusedError):
                 pass
             if daemon.poll() is not None:
-                last = ((tmp / "robotd.err").read_text().strip().splitlines() or ["?"])[-1]
-                raise StartupError(f"robotd exited during start-up: {last}")
+                raise StartupError(f"robotd exited during start-up: {last_error(tmp)}")
             if time.monotonic() > deadline:
                 raise StartupError(f"robotd not running after {STARTUP_SECONDS:g} s")
             time.sleep(0.1)
@@ -109,11 +132,7 @@ def run(rate: float, seconds: float, read_every: int = 1, baudrate: int | None =
         after = request(str(sock), {"cmd": "status"})
         cpu = (cpu_seconds(daemon.pid) - cpu0) / (time.monotonic() - t0)
     finally:
-        daemon.send_signal(signal.SIGTERM)
-        daemon.wait(timeout=60)
-        mock.terminate()
-        mock.wait(timeout=10)
-        err.close()
+        stop(mock, daemon, err)
         shutil.rmtree(tmp, ignore_errors=True)
     ticks = after["ticks"] - before["ticks"]
     return {"achieved_hz": round(ticks / seconds, 2), "status_rate_hz": after["rate_hz"],

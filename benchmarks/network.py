@@ -17,16 +17,14 @@ import argparse
 import json
 import math
 import shutil
-import signal
 import socket
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import loop as loop_bench  # noqa: E402  (benchmarks/loop.py: the robot file, CPU time)
+import loop as loop_bench  # noqa: E402  (benchmarks/loop.py: the rig, robot file, CPU time)
 
 from robotd.robotctl import request  # noqa: E402
 
@@ -46,11 +44,10 @@ def free_port() -> int:
 def peer(endpoint: str):
     import zenoh
 
-    conf = zenoh.Config()
-    for k, v in {"mode": "peer", "scouting/multicast/enabled": False, "listen/endpoints": [],
-                 "connect/endpoints": [endpoint]}.items():
-        conf.insert_json5(k, json.dumps(v))
-    return zenoh.open(conf)
+    from robotd.network.zconfig import zenoh_config
+
+    return zenoh.open(zenoh_config({"mode": "peer", "scouting/multicast/enabled": False,
+                                    "listen/endpoints": [], "connect/endpoints": [endpoint]}))
 
 
 def yaw_pose(yaw: float) -> bytes:
@@ -105,14 +102,7 @@ def run(network: bool, seconds: float, targets: int, solver: str) -> dict:
         text += (f"network:\n  enabled: true\n  listen: [{endpoint}]\n  connect: []\n"
                  f"  target_seconds: {1 / RATE}\n  security: {{commands: any}}\n")
     config.write_text(text)
-    mock = subprocess.Popen([sys.executable, "-m", "robotd", "mockbus", "--config", str(config),
-                             "--trace", str(trace)], stdout=subprocess.PIPE, text=True)
-    pty = mock.stdout.readline().strip()
-    err = (tmp / "robotd.err").open("w")
-    daemon = subprocess.Popen([sys.executable, "-m", "robotd", "run", "--config", str(config),
-                               "--port", pty, "--socket", str(sock), "--choreography",
-                               str(CHOREO), "--rate", str(RATE)],
-                              stdout=subprocess.DEVNULL, stderr=err)
+    mock, daemon, err = loop_bench.start(config, tmp, CHOREO, RATE, "--trace", str(trace))
     session = None
     received = [0]
     try:
@@ -125,8 +115,8 @@ def run(network: bool, seconds: float, targets: int, solver: str) -> dict:
             except (FileNotFoundError, ConnectionRefusedError):
                 pass
             if daemon.poll() is not None or time.monotonic() > deadline:
-                last = ((tmp / "robotd.err").read_text().strip().splitlines() or ["?"])[-1]
-                raise loop_bench.StartupError(f"robotd did not get to running: {last}")
+                raise loop_bench.StartupError("robotd did not get to running: "
+                                              f"{loop_bench.last_error(tmp)}")
             time.sleep(0.1)
         if network:
             session = peer(endpoint)
@@ -156,11 +146,7 @@ def run(network: bool, seconds: float, targets: int, solver: str) -> dict:
     finally:
         if session is not None:
             session.close()
-        daemon.send_signal(signal.SIGTERM)
-        daemon.wait(timeout=60)
-        mock.terminate()
-        mock.wait(timeout=10)
-        err.close()
+        loop_bench.stop(mock, daemon, err)
     latencies = head_moves(trace, sent) if sent else []
     shutil.rmtree(tmp, ignore_errors=True)
     ticks = after["ticks"] - before["ticks"]

@@ -8,6 +8,7 @@ import os
 import stat
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +39,7 @@ def robot_summary(robot: Robot) -> dict:
                          "polygon": c.polygon.round(6).tolist(),
                          "area": round(polygon_area(c.polygon), 8)})
     support = convex_hull(np.vstack(corners)) if corners else np.zeros((0, 2))
-    bus = next(iter(bus_specs(robot.config).values()))
+    buses = bus_specs(robot.config)
     found = bend_directions(robot)
     return {
         "name": robot.name,
@@ -57,12 +58,9 @@ def robot_summary(robot: Robot) -> dict:
         "contacts": contacts,
         "support_polygon": support.round(6).tolist(),
         "support_area": round(polygon_area(support), 8) if len(support) >= 3 else 0.0,
-        "bus": {"port": bus.port, "baudrate": bus.baudrate, "protocol": bus.protocol,
-                "latency_timer": bus.latency_timer, "return_delay": bus.return_delay},
-        "buses": {name: {"port": b.port, "baudrate": b.baudrate, "protocol": b.protocol,
-                         "latency_timer": b.latency_timer, "return_delay": b.return_delay,
-                         "servos": sum(j.bus == name for j in robot.joints)}
-                  for name, b in bus_specs(robot.config).items()},
+        "bus": asdict(next(iter(buses.values()))),
+        "buses": {name: asdict(b) | {"servos": sum(j.bus == name for j in robot.joints)}
+                  for name, b in buses.items()},
         "rate_hz": robot.config.control.rate_hz,
         "bends": [{"joint": b.joint, "kind": b.kind, "plus": b.plus, "minus": b.minus,
                    "range": b.range_words} for b in found.bends],

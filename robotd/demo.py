@@ -11,6 +11,7 @@ stays up until Ctrl-C when run from a terminal (`--no-studio`: the daemon part o
 
 from __future__ import annotations
 
+import contextlib
 import json
 import signal
 import subprocess
@@ -42,14 +43,14 @@ def _wait(sock: Path, state: str, daemon: subprocess.Popen, timeout: float = 60)
 FIG1 = ROOT / "configs" / "choreography" / "human34_reach.yaml"
 
 
-def open_fig1(port: int = 8080, recordings: tuple[str, ...] = ()):  # noqa: ANN201 - a Studio
+def open_fig1(port: int = 8080):  # noqa: ANN201 - a Studio
     """The studio on the paper's Fig. 1 scene (None, said why, when it cannot open)."""
     from robotd.errors import UserError
     from robotd.studio.run import StudioArgs, open_studio
 
     try:
         return open_studio(StudioArgs(str(ROOT / "configs" / "human34.yaml"), str(FIG1),
-                                      port=port, balance=False, recordings=recordings))
+                                      port=port, balance=False))
     except UserError as exc:
         print(f"robotd studio not opened: {' '.join(exc.lines)}")
         return None
@@ -63,23 +64,14 @@ def main(out: str = "out/demo", studio: bool = True, port: int = 8080) -> int:
               "only. Drag the gizmos.", flush=True)
     try:
         code = _daemon_demo(out)
-    except BaseException:
+        if fig1 is not None and sys.stdin.isatty():  # someone at a terminal: up until Ctrl-C
+            print(f"robotd studio still at {fig1.url} (Ctrl-C to stop)", flush=True)
+            with contextlib.suppress(KeyboardInterrupt):
+                while True:
+                    time.sleep(1.0)
+    finally:
         if fig1 is not None:
             fig1.close()
-        raise
-    if fig1 is None:
-        return code
-    if not sys.stdin.isatty():  # nobody at a terminal to look at it or press Ctrl-C: done
-        fig1.close()
-        return code
-    print(f"robotd studio still at {fig1.url} (Ctrl-C to stop)", flush=True)
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        fig1.close()
     return code
 
 

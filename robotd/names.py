@@ -16,22 +16,28 @@ from robotd.limits import LIMITS
 CUTOFF = 0.6  # difflib similarity a known name needs to be offered (difflib's own default)
 
 
-def closest(name: object, known: Iterable[object]) -> str | None:
-    """The known name most like `name` (case-insensitive), or None when none is close."""
+def closest(name: object, known: Iterable[object], ignore_case: bool = True) -> str | None:
+    """The known name most like `name` (case-insensitive unless `ignore_case` is false: config
+    keys), or None when none is close."""
     if not isinstance(name, str):
         return None
+    fold = str.lower if ignore_case else str
     by_key: dict[str, str] = {}
     for k in known:
-        by_key.setdefault(str(k).lower(), str(k))
+        by_key.setdefault(fold(str(k)), str(k))
     if name in by_key.values():
         return None  # exact: nothing to suggest
-    match = difflib.get_close_matches(name.lower(), list(by_key), n=1, cutoff=CUTOFF)
+    match = difflib.get_close_matches(fold(name), list(by_key), n=1, cutoff=CUTOFF)
     return by_key[match[0]] if match else None
 
 
 def did_you_mean(name: object, known: Iterable[object]) -> str:
     """'; did you mean 'x'?' for the closest known name, or '' (appended to an `expected`)."""
-    match = closest(name, known)
+    return suggestion(closest(name, known))
+
+
+def suggestion(match: str | None) -> str:
+    """The '; did you mean 'x'?' of a name `closest` found, or '' for None."""
     return f"; did you mean {match!r}?" if match is not None else ""
 
 

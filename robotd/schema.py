@@ -9,7 +9,6 @@ default (or None) so that checks further on can still run.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import functools
 import math
 import types
@@ -17,7 +16,7 @@ import typing
 from dataclasses import MISSING
 from typing import Any, Literal, get_args, get_origin
 
-from robotd.names import did_you_mean
+from robotd.names import closest, did_you_mean, suggestion
 from robotd.yamlio import KeyPath, Kind, Source
 
 
@@ -230,12 +229,12 @@ def parse(cls: type, raw: Any, path: KeyPath, src: Source) -> Any:
     for key in raw:
         if key not in fields:
             unused = [name for name in fields if name not in raw]
-            close = difflib.get_close_matches(str(key), unused, n=1) or \
-                difflib.get_close_matches(str(key), list(fields), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            misspelt.update(close)
+            close = closest(str(key), unused, ignore_case=False) or \
+                closest(str(key), fields, ignore_case=False)
+            if close is not None:
+                misspelt.add(close)
             src.problem(path + (str(key),), "unknown key", key if src.echo else ...,
-                        "one of " + ", ".join(fields) + hint)
+                        "one of " + ", ".join(fields) + suggestion(close))
     hints = _hints(cls)
     values: dict[str, Any] = {}
     for name, f in fields.items():

@@ -49,14 +49,14 @@ class SimProbe:
     """Observes the daemon's motion ticks: the generate arrays, and the simulation's state right
     after each tick's goals were written."""
 
-    def __init__(self, daemon: Daemon, world: SimWorld):
+    def __init__(self, daemon: Daemon, world: SimWorld, hold: float = 0.0):
         self.daemon, self.world = daemon, world
+        self.hold = hold  # s of the run after the motion (recorded with it)
         self.recorder: Recorder | None = None
         self.samples: list[SimSample] = []
         self.present: list[np.ndarray] = []
         self.active: list[list[bool]] = []
         self._idx_q = np.array([j.idx_q for j in world.joints], dtype=int)
-        self.hold = 0.0  # s of the run after the motion (recorded with it)
 
     def __call__(self, tick, q: np.ndarray, v: np.ndarray) -> None:
         motion = self.daemon.motion
@@ -111,7 +111,7 @@ class SimProbe:
         through the config's model)."""
         model = self.daemon.robot.model
         data = model.createData()
-        return np.array([pin.centerOfMass(model, data, q).copy() for q in self.present])
+        return np.array([pin.centerOfMass(model, data, q, False).copy() for q in self.present])
 
     def _track_errors(self, rec: Recording) -> np.ndarray:
         """|r_d − r| of every choreography track measured on the simulated robot (its base pose
@@ -139,7 +139,6 @@ class Fall:
     fell_t: float | None  # first sample past FALL_UPRIGHT / FALL_HEIGHT (the end when tipping)
     upright_min: float
     upright_min_t: float  # s, time of the worst uprightness
-    height_min: float  # lowest base height, as a share of the start height
     tipping_end: bool  # still tipping at the end of the run
     tilt_rate_end: float  # rad/s over the last TIP_WINDOW (positive: leaning further)
     capture_margin_end: float  # m, capture point inside the soles at the end (negative: out)
@@ -178,8 +177,7 @@ def judge_fall(t: np.ndarray, upright: np.ndarray, height: np.ndarray,
     fell_t = float(t[int(np.argmax(down))]) if down.any() else (float(t[-1]) if tipping
                                                                  else None)
     return Fall(bool(down.any() or tipping), fell_t, float(upright[worst]), float(t[worst]),
-                float(np.min(height) / height[0]) if height[0] > 0 else 1.0, tipping, rate,
-                capture_margin_end)
+                tipping, rate, capture_margin_end)
 
 
 def _rate(x: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -222,8 +220,7 @@ def simulate(robot: Robot, choreography: Choreography, *, consistency: bool = Tr
     total = (duration if duration is not None else choreography.duration) + hold
     daemon = Daemon(robot, bus, choreography, rate_hz, total, clock=clock,
                     consistency=consistency)
-    probe = SimProbe(daemon, world)
-    probe.hold = hold
+    probe = SimProbe(daemon, world, hold)
     daemon.tick_observers.append(probe)
     if daemon.run() != 0:
         raise UserError(f"the daemon could not run on the simulated {robot.name}")

@@ -475,8 +475,7 @@ def test_a_bus_gone_names_it_and_only_it_comes_back():
         bus.write_goals(np.zeros(2))
     assert info.value.lines == ["bus lower (mock-lower) is gone: [Errno 5] Input/output error"]
     with pytest.raises(BusError) as info:  # a servo problem on one bus names that bus
-        mocks["upper"].faults.silent[1] = [__import__("robotd.bus.mock",
-                                                      fromlist=["Window"]).Window(0.0)]
+        mocks["upper"].faults.silent[1] = [Window(0.0)]
         bus.ping_all()
     assert info.value.lines[0].startswith("bus ")
     mocks["upper"].faults.silent.clear()

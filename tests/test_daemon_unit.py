@@ -196,6 +196,20 @@ def test_pause_hold_resume_and_live_target(running):
     assert rig.ask("resume")["state"] == "running"
 
 
+def _overrunning(rig: VirtualRig, every: int, periods: float) -> Callable:
+    """A tick observer (added to the daemon) that takes `periods` periods of daemon time every
+    `every`-th tick: the loop overruns then, as on a busy machine."""
+    count = [0]
+
+    def slow(*_) -> None:
+        count[0] += 1
+        if count[0] % every == 0:
+            rig.clock.t += periods * rig.daemon.period
+
+    rig.daemon.tick_observers.append(slow)
+    return slow
+
+
 def test_overruns_never_slow_the_choreography(running):
     """Ticks that overrun (here: a tick observer that takes 2.4 periods of daemon time every
     tenth tick) are skipped, and the tick after them steps the motion by their time too: the
@@ -204,14 +218,7 @@ def test_overruns_never_slow_the_choreography(running):
     from robotd.limits import LIMITS
 
     _, _, daemon, rig = running
-    count = [0]
-
-    def slow(*_):
-        count[0] += 1
-        if count[0] % 10 == 0:
-            rig.clock.t += 2.4 * daemon.period
-
-    daemon.tick_observers.append(slow)
+    slow = _overrunning(rig, every=10, periods=2.4)
     t0, m0, over0 = rig.clock.now(), daemon.motion.t, daemon.stats.overruns
     rig.run_for(2.0)
     elapsed, advanced = rig.clock.now() - t0, daemon.motion.t - m0
@@ -246,14 +253,7 @@ def test_the_choreography_end_is_logged_with_its_clock_time(running, caplog):
     import re
 
     _, _, daemon, rig = running
-    count = [0]
-
-    def slow(*_):
-        count[0] += 1
-        if count[0] % 7 == 0:
-            rig.clock.t += 1.5 * daemon.period
-
-    daemon.tick_observers.append(slow)
+    _overrunning(rig, every=7, periods=1.5)
     caplog.set_level("INFO", logger="robotd.daemon")
     end = daemon.motion.choreography.duration
     while daemon.motion.t < end:

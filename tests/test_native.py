@@ -22,7 +22,7 @@ from robotd.model import load_robot
 from robotd.motion import Motion
 from robotd.solver import SolverParams, State, compiled, levels, solve
 from robotd.solver.torques import ContactSplit, generalized_forces, reference_forces
-from tests.conftest import CONFIGS
+from tests.conftest import CONFIGS, config_for
 
 # The compiled core is part of a normal install (`pip install -e .`, `make test` builds it): a
 # module that does not load fails these tests. Only a build that left it out on purpose
@@ -60,19 +60,15 @@ LOOSER = {"poppy_reach": 1.5e-7}
 # them for the first `DENSE`, where the contacts settle and the warm start first matters).
 STRIDE, DENSE = 3, 40
 
-_robots: dict[str, object] = {}
+_robots: dict[Path, object] = {}
 
 
 def robot_for(path: Path):
-    """The config a choreography is for: the one its name starts with (op3_…: op3.yaml)."""
-    name = path.stem.split("_")[0]
-    found = [CONFIGS / f"{name}.yaml"] if (CONFIGS / f"{name}.yaml").exists() else sorted(
-        CONFIGS.glob(f"{name}_*.yaml"))  # poppy_reach: poppy_humanoid.yaml
-    if len(found) != 1:
-        pytest.skip(f"no single config {name}*.yaml for {path.name}")
-    if name not in _robots:
-        _robots[name] = load_robot(found[0])
-    return _robots[name]
+    """The robot a choreography (or config) is for (`config_for`), loaded once."""
+    config = config_for(path)
+    if config not in _robots:
+        _robots[config] = load_robot(config)
+    return _robots[config]
 
 
 def close(x, y, tol: float = TOL) -> bool:

@@ -23,6 +23,7 @@ zenoh = pytest.importorskip("zenoh")
 pytest.importorskip("rosbags")
 
 from robotd.network import keys, messages  # noqa: E402
+from robotd.network.zconfig import zenoh_config  # noqa: E402
 from robotd.robotctl import connect  # noqa: E402
 from tests import test_daemon  # noqa: E402
 from tests.test_daemon import HANG, ROOT, fast_config  # noqa: E402
@@ -56,7 +57,6 @@ def config(tmp_path: Path, network: str | None = None) -> Path:
 def peer(endpoint: str, user: str | None = None, password: str | None = None,
          tls: dict[str, str] | None = None):
     """A zenoh peer session connected to the daemon's endpoint (closed on exit)."""
-    conf = zenoh.Config()
     values: dict[str, object] = {"mode": "peer", "scouting/multicast/enabled": False,
                                  "listen/endpoints": [], "connect/endpoints": [endpoint]}
     if user is not None:
@@ -64,9 +64,7 @@ def peer(endpoint: str, user: str | None = None, password: str | None = None,
         values["transport/auth/usrpwd/password"] = password
     for k, v in (tls or {}).items():
         values[f"transport/link/tls/{k}"] = v
-    for k, v in values.items():
-        conf.insert_json5(k, json.dumps(v))
-    session = zenoh.open(conf)
+    session = zenoh.open(zenoh_config(values))
     try:
         yield session
     finally:

@@ -123,7 +123,10 @@ def test_attach_follows_a_daemon_and_sends_drags(tmp_path):
             raise AssertionError(f"no view with {what}\n{rig.output()}")
 
         first = wait_view(lambda v: v.present is not None, "present angles")
-        st = rig.ctl(cmd="status")
+        # (the status published as the state turns to running comes before the first solve:
+        # no planned angles yet)
+        st = rig.wait_status(lambda s: all(x["planned"] is not None for x in s["servos"]),
+                             "planned angles")
         planned = np.array([s["planned"] for s in st["servos"]])
         later = wait_view(lambda v: v.t > first.t, "a later time")
         assert np.allclose(later.q[att.idx_q], planned, atol=0.2)  # the daemon's pose

@@ -52,9 +52,6 @@ class Present:
         return [i for i, s in self.servos.items() if s.error & 0x80]
 
 
-READ_METHODS = ("fast_sync_read", "sync_read", "bulk_read", "per_servo", "simulation")
-
-
 @dataclass(frozen=True)
 class BusTiming:
     """How one physical bus is read at a loop rate, and what a tick costs it on the wire."""
@@ -63,7 +60,8 @@ class BusTiming:
     protocol: float
     baudrate: int  # bit/s
     servos: int
-    method: str  # how the servos that can be read together are: one of READ_METHODS
+    method: str  # how the servos that can be read together are: fast_sync_read, sync_read,
+    # bulk_read, per_servo or simulation
     read_spread: int  # ticks over which one read of every servo is spread (1: all every tick)
     tick_seconds: float  # wire time of the busiest tick: goal write + that tick's reads [s]
     max_rate_hz: float  # the highest loop rate some plan of this bus holds

@@ -28,7 +28,6 @@ import termios
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cache
 from pathlib import Path
 
 import dynamixel_sdk as sdk
@@ -187,24 +186,6 @@ def _chunks(ids: list[int], n: int) -> list[list[int]]:
     return out
 
 
-def _supports(model, flag: str) -> bool:
-    """Whether a servo model answers a group read (`bulk_read`, `sync_read`, `fast_sync_read`
-    in its data). While no model's data declares the flag yet, the e-Manual's rule: every
-    Protocol 2.0 model has Sync and Fast Sync Read; on 1.0 the MX series has Bulk Read."""
-    if _flag_declared(flag):
-        return bool(getattr(model, flag, False))
-    if flag == "bulk_read":
-        return model.protocol == 1.0 and model.name.upper().startswith("MX")
-    return model.protocol == 2.0
-
-
-@cache
-def _flag_declared(flag: str) -> bool:
-    from robotd.servos.model import servo_models
-
-    return any(getattr(m, flag, False) for m in servo_models().values())
-
-
 class DynamixelBus(Bus):
     """`joints`: the configured joints (with servo model, id, direction, offset, range).
     `name`: the bus's name in a several-bus config (its messages are prefixed by the composite
@@ -293,12 +274,12 @@ class DynamixelBus(Bus):
         read one by one)."""
         models = [j.servo for j in self.joints]
         if self.protocol == 2.0:
-            if self.uniform and models and all(_supports(m, "fast_sync_read") for m in models):
+            if self.uniform and models and all(m.fast_sync_read for m in models):
                 return "fast_sync_read", list(self.ids), []
-            if self.uniform and models and all(_supports(m, "sync_read") for m in models):
+            if self.uniform and models and all(m.sync_read for m in models):
                 return "sync_read", list(self.ids), []
             return None, [], list(self.ids)
-        group = [j.id for j in self.joints if _supports(j.servo, "bulk_read")]
+        group = [j.id for j in self.joints if j.servo.bulk_read]
         single = [i for i in self.ids if i not in group]
         return ("bulk_read" if group else None), group, single
 
@@ -344,7 +325,7 @@ class DynamixelBus(Bus):
                 out.append((k, [Slot(tuple(group), tuple(s)) for s in singles]))
             if k > 1 and k <= len(group):
                 out.append((k, [Slot(tuple(g), tuple(s)) for g, s in zip(
-                    _chunks(group, k), reversed(_chunks(single, k)), strict=True)]))
+                    _chunks(group, k), reversed(singles), strict=True)]))
         return out
 
     def plan(self, rate_hz: float, reply_window: float) -> list[BusTiming]:
@@ -579,11 +560,10 @@ class DynamixelBus(Bus):
         """The joint's configured gains (`gain_writes`), each written where it differs and read
         back: a servo that keeps another value is a BusError naming it, the item and both
         values."""
-        gains = getattr(j, "gains", None)
-        if not gains or not hasattr(j.servo, "gain_writes"):
+        if not j.gains:
             return
         try:
-            writes = j.servo.gain_writes(gains)
+            writes = j.servo.gain_writes(j.gains)
         except ValueError as exc:  # checked at load; a Joint built by hand may still be wrong
             raise BusError(f"servo {j.id} ({j.name}): {exc}") from None
         for w in writes:
@@ -647,7 +627,7 @@ class DynamixelBus(Bus):
                               len(slot.group), True)
             self.port.is_using = False  # the answer is collected later; nothing is sent meanwhile
             if result != _OK:
-                pending = _Pending("sync_read", slot.group, slot.single, sent=False)
+                pending = _Pending("sync_read", slot.group, slot.single)
         elif method == "bulk_read":
             param = []
             for i in slot.group:
@@ -658,15 +638,14 @@ class DynamixelBus(Bus):
             if result != _OK:
                 pending = _Pending(None, (), slot.group + slot.single)
         elif method == "sync_read":
-            pending = _Pending("sync_read", slot.group, slot.single, sent=False)
+            pending = _Pending("sync_read", slot.group, slot.single)
         self._pending = pending
 
     def collect_present(self) -> Present:
         if self._answer is not None:
             answer, self._answer = self._answer, None
             return answer
-        pending = self._pending or _Pending(self.group_method, self._all.group, self._all.single,
-                                            sent=False)
+        pending = self._pending or _Pending(self.group_method, self._all.group, self._all.single)
         self._pending = None
         method = pending.method
         raw: dict[int, tuple[int, bytes]] = {}
@@ -815,8 +794,7 @@ class DynamixelBus(Bus):
             if temp is not None:
                 state.temperature = float(temp)
             servos[j.id] = state
-        missing = [i for i in self.ids if i not in raw]
-        return Present(self.clock(), positions, servos, missing, method)
+        return Present(self.clock(), positions, servos, [], method)  # missing: by `_present`
 
     def _present_positions(self, raw: dict[int, tuple[int, bytes]], method: str) -> Present:
         """`_present` for the per-tick read of one table: positions only, converted at once."""
@@ -827,8 +805,7 @@ class DynamixelBus(Bus):
         servos = {j.id: ServoState(j.id, j.name, position=angle, error=raw[j.id][0])
                   for j, angle in zip(self.joints, positions.tolist(), strict=True)
                   if j.id in raw}
-        missing = [i for i in self.ids if i not in raw]
-        return Present(self.clock(), positions, servos, missing, method)
+        return Present(self.clock(), positions, servos, [], method)  # missing: by `_present`
 
     # --- writes -------------------------------------------------------------------------------
     def write_goals(self, angles: np.ndarray) -> None:
@@ -874,10 +851,9 @@ class DynamixelBus(Bus):
 
 @dataclass(frozen=True)
 class _Pending:
-    """A read sent (or to be done at collection, `sent=False`): the group read's method and ids,
+    """A read to collect: the group read's method and ids (a Sync Read is sent at collection),
     and the ids read one by one."""
 
     method: str | None
     group: tuple[int, ...]
     single: tuple[int, ...]
-    sent: bool = True

@@ -77,12 +77,12 @@ class _Worker:
 @dataclass(frozen=True)
 class Member:
     """One physical bus of the composite: its name, its bus, the indices of its joints in the
-    composite's (config) order, and their keys."""
+    composite's (config) order, and their keys by servo id (in the bus's order)."""
 
     name: str
     bus: DynamixelBus
     index: np.ndarray
-    keys: list[int]
+    key_of: dict[int, int]
 
 
 class MultiBus(Bus):
@@ -103,9 +103,10 @@ class MultiBus(Bus):
             if [self.joints[k].id for k in index] != bus.ids:
                 raise ValueError(f"bus {name}: its joints are not the config's joints on it")
             self.members[name] = Member(name, bus, np.array(index, dtype=int),
-                                        [self.ids[k] for k in index])
+                                        {self.joints[k].id: self.ids[k] for k in index})
         self._route = {key: (m, dxl_id) for m in self.members.values()
-                       for key, dxl_id in zip(m.keys, m.bus.ids, strict=True)}
+                       for dxl_id, key in m.key_of.items()}
+        self._order = {key: n for n, key in enumerate(self.ids)}  # key → config position
         self._conv = JointTicks(self.joints)
         self._workers = {name: _Worker(name) for name in self.members}
         self.gone: set[str] = set()  # buses that vanished since they were last opened
@@ -204,7 +205,7 @@ class MultiBus(Bus):
     def ping_all(self) -> dict[int, int]:
         found = self._all(lambda m: m.bus.ping_all())
         return {key: found[m.name][dxl_id] for m in self.members.values()
-                for key, dxl_id in zip(m.keys, m.bus.ids, strict=True)}
+                for dxl_id, key in m.key_of.items()}
 
     def configure(self, watchdog: float | None = None,
                   profile_velocity: float | None = None) -> None:
@@ -228,13 +229,12 @@ class MultiBus(Bus):
         for m in self.members.values():
             p = parts[m.name]
             positions[m.index] = p.positions
-            key = dict(zip(m.bus.ids, m.keys, strict=True))
+            key = m.key_of
             servos.update({key[i]: s for i, s in p.servos.items()})
             missing += [key[i] for i in p.missing]
             methods.append(p.method)
             t = max(t, p.t)
-        order = {k: n for n, k in enumerate(self.ids)}
-        missing.sort(key=order.__getitem__)
+        missing.sort(key=self._order.__getitem__)
         method = "+".join(dict.fromkeys(methods))
         return Present(t, positions, servos, missing, method)
 

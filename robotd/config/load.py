@@ -216,8 +216,6 @@ def _check_bus(loaded: LoadedConfig) -> None:
             src.problem(path, "not a bus name", bus_name,
                         "1 to 32 letters, digits, '_' or '-' (it is used on the command line: "
                         "--port NAME=PATH)")
-        if bus is None:
-            continue
         allowed = _P2_BAUDS if bus.protocol == 2.0 else _P1_BAUDS
         if bus.baudrate not in allowed:
             src.problem(path + ("baudrate",), f"not a Protocol {bus.protocol} baud rate",
@@ -232,8 +230,6 @@ def _check_bus(loaded: LoadedConfig) -> None:
             ports[bus.port] = bus_name
     for name, j in cfg.joints.items():
         path = ("joints", name)
-        if j is None:
-            continue
         bus_name = joint_bus(cfg, j)
         if not bus_name:
             src.problem(path, "no `bus`: required when there are several buses",
@@ -246,7 +242,7 @@ def _check_bus(loaded: LoadedConfig) -> None:
                                       "`buses`", bus_name, specs))
             continue
         bus, servo = specs[bus_name], loaded.servos.get(name)
-        if servo is not None and bus is not None and servo.protocol != bus.protocol:
+        if servo is not None and servo.protocol != bus.protocol:
             where = f"buses.{bus_name}.protocol" if multi else "bus.protocol"
             src.problem(path + ("servo",), f"{servo.name} speaks Protocol "
                         f"{servo.protocol}, the bus{f' {bus_name}' if multi else ''} is set to "

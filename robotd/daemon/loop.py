@@ -36,7 +36,7 @@ from robotd.clock import Clock
 from robotd.daemon.notify import Notifier
 from robotd.daemon.paths import choreography_file, recording_file
 from robotd.daemon.stats import LoopStats
-from robotd.daemon.status import format_status, stream_view
+from robotd.daemon.status import StreamViews, format_status
 from robotd.daemon.worker import Background, ChoreographyLoader, Outcome
 from robotd.errors import UserError
 from robotd.limits import LIMITS
@@ -175,11 +175,12 @@ class Daemon:
         self.stats = LoopStats(self.period)
         self._lost_logged = -math.inf  # when a stall's lost time was last logged
         self.stream_wanted = False  # a state-stream subscriber is connected (the server says)
+        self._stream_views = StreamViews()  # the stream's part of the snapshots
         self._deadline = 0.0  # the clock time the current tick was due at
         self._taught: list[int] = []  # servo-joint indices freed by `teach` (torque off)
         self._started_at: float | None = None  # clock time the motion first started
         self._ended_faulted = False  # `--duration` ran out while faulted (EXIT_FAULTED)
-        # the network's publisher asks for snapshots at least this often [s] (None: the status's)
+        # the network's publisher asks for snapshots at least this often [s] (None: no publisher)
         self.snapshot_every: float | None = None
         self._idx_v = np.array([j.idx_v for j in self.joints], dtype=int)
         self.bus_plan: list = []  # BusTiming per bus (`_plan_buses`, at start-up)
@@ -494,7 +495,7 @@ class Daemon:
             return EXIT_FAULTED
         return EXIT_OK
 
-    def _tick(self, now: float, dt: float | None = None) -> None:
+    def _tick(self, now: float, dt: float) -> None:
         """Outcomes of work done beside the loop, commands, the state's step (the solve, then
         one Sync Write), the answer to the read sent last tick, the next read. The answer is
         collected only after the solve, so it has a whole tick to arrive instead of stalling
@@ -507,7 +508,7 @@ class Daemon:
             if self.state not in ("stopping", "stopped"):
                 self._begin_stop()
         try:
-            self._step(now, self.period if dt is None else dt)
+            self._step(now, dt)
         except BusError as exc:
             self._bus_error(exc)
         if self.read_pending and self.bus_open:
@@ -652,8 +653,7 @@ class Daemon:
             self._take_taught_pose()  # a resume ramps to it; the freed joints stay torque off
             self._taught = []
         self.state = "faulted"
-        if self._began is not None:
-            self._began.interrupted = True
+        self._interrupted()
         self.reason = reason
         self.ramp = None
         if self.cfg.fault.action == "torque_off" and self.bus_open:
@@ -881,14 +881,19 @@ class Daemon:
         self._began = _Began(self._deadline - self.period, self.stats.overruns,
                              self.stats.ticks - 1, new.paused)
 
+    def _interrupted(self) -> None:
+        """A pause, hold, teach or fault: the choreography's end line says its clock time
+        includes one."""
+        if self._began is not None:
+            self._began.interrupted = True
+
     def _cmd_pause(self) -> dict:
         if self.state != "running":
             raise UserError(f"cannot pause while {self.state}")
         assert self.motion is not None
         self.motion.pause()
         self.state = "paused"
-        if self._began is not None:
-            self._began.interrupted = True
+        self._interrupted()
         return {"ok": True, "state": self.state}
 
     def _cmd_hold(self) -> dict:
@@ -897,8 +902,7 @@ class Daemon:
         if self.state not in ("running", "paused"):
             raise UserError(f"cannot hold while {self.state}")
         self.state = "holding"
-        if self._began is not None:
-            self._began.interrupted = True
+        self._interrupted()
         return {"ok": True, "state": self.state}
 
     def _cmd_resume(self) -> dict:
@@ -950,8 +954,7 @@ class Daemon:
         self.bus.torque(False, keys)
         self._taught = freed
         self.state = "teaching"
-        if self._began is not None:
-            self._began.interrupted = True
+        self._interrupted()
         names = [self.joints[k].name for k in freed]
         log.info("teaching %s: torque off", ", ".join(names))
         return {"ok": True, "state": self.state, "joints": names}
@@ -1199,6 +1202,7 @@ class Daemon:
         if now - self._last_status < every and self.state == self._snapshot.get("state"):
             return
         self._last_status = now
+        network = self.snapshot_every is not None and self.motion is not None  # a publisher on
         sol = self.solution
         view = None if sol is None else SolutionView(
             tuple(float(x) for x in sol.zmp), float(sol.zmp_margin), bool(sol.valid),
@@ -1218,12 +1222,12 @@ class Daemon:
                     "choreography": self.choreography.name, "solver": self.params.solver,
                     # the base's pose [x y z qx qy qz qw] and the planned joint velocities
                     # (`joints` order), for the network's tf and joint_states
-                    "base": None if self.motion is None or self.robot.fixed_base else
+                    "base": None if not network or self.robot.fixed_base else
                     tuple(float(x) for x in self.motion.q[:7]),
-                    "planned_velocities": None if self.motion is None else
+                    "planned_velocities": None if not network else
                     self.motion.v[self._idx_v].copy(),
                     # the state stream's part (figure, targets, support), only while subscribed
-                    "stream": stream_view(self.motion, sol)
+                    "stream": self._stream_views.view(self.motion, sol)
                     if self.stream_wanted and self.motion is not None else None}
         with self._status_lock:
             self._snapshot = snapshot

@@ -46,7 +46,7 @@ def install_signal_handlers(request_stop) -> None:
         signal.signal(sig, handler)
 
 
-def build_bus(robot: Robot, ports: list[str] | str | None = None) -> tuple[Bus, str]:
+def build_bus(robot: Robot, ports: list[str] | None = None) -> tuple[Bus, str]:
     """The robot's bus and a phrase saying where it is: one DynamixelBus for a one-bus config
     (exactly as ever), a MultiBus over one DynamixelBus per bus for `buses:`. `ports`: the
     `--port` values (NAME=PATH, or PATH for the only bus) in place of the config's."""
@@ -54,7 +54,7 @@ def build_bus(robot: Robot, ports: list[str] | str | None = None) -> tuple[Bus, 
     from robotd.bus.multi import MultiBus, port_overrides
 
     specs = bus_specs(robot.config)
-    chosen = port_overrides([ports] if isinstance(ports, str) else ports, list(specs))
+    chosen = port_overrides(ports, list(specs))
     buses = {}
     for name, spec in specs.items():
         joints = [j for j in robot.joints if j.bus == name]
@@ -62,7 +62,7 @@ def build_bus(robot: Robot, ports: list[str] | str | None = None) -> tuple[Bus, 
                                    spec.protocol, spec.return_delay, spec.latency_timer,
                                    name=name)
     if robot.config.buses is None:
-        (name, bus), = buses.items()
+        (bus,) = buses.values()
         return bus, f"{bus.port_name} at {bus.baudrate} bit/s"
     where = ", ".join(f"{n} ({b.port_name} at {b.baudrate} bit/s)" for n, b in buses.items())
     return MultiBus(buses, robot.joints), f"{len(buses)} buses: {where}"

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
+from robotd.geometry import polygon_area
 from robotd.yamlio import Kind, Source
 
 if TYPE_CHECKING:
@@ -32,11 +33,6 @@ SOLE_GAP_MAX = 0.005  # m: an active sole this far above the ground at the initi
 _TILT_FIX = "give the frame an rpy so its z axis is the sole normal, pointing up out of the ground"
 
 
-def _world_corners(data: pin.Data, contact: Contact) -> np.ndarray:
-    placement = data.oMf[contact.frame_id]
-    return contact.corners @ placement.rotation.T + placement.translation
-
-
 def _tilt_deg(data: pin.Data, contact: Contact) -> float:
     """Angle between the contact frame's z axis and world up."""
     return math.degrees(math.acos(float(np.clip(data.oMf[contact.frame_id].rotation[2, 2],
@@ -48,10 +44,11 @@ def check_soles(model: pin.Model, q0: np.ndarray, contacts: list[Contact], cfg: 
     """Every sole has an area; every contact active at start lies flat (its normal within
     SOLE_TILT_MAX_DEG of vertical) and on the ground (within SOLE_GAP_MAX) at the initial pose.
     Records one line per bad contact; True when all are good."""
+    from robotd.model.robot import sole_corners  # (robot.py imports this module)
+
     ok = True
     for c in contacts:
-        area = 0.5 * abs(float(np.sum(c.polygon[:, 0] * np.roll(c.polygon[:, 1], -1)
-                                      - np.roll(c.polygon[:, 0], -1) * c.polygon[:, 1])))
+        area = abs(polygon_area(c.polygon))
         if area < SOLE_AREA_MIN:
             spec = cfg.contacts[c.name]
             key = "polygon" if spec.polygon is not None else "rectangle"
@@ -80,7 +77,7 @@ def check_soles(model: pin.Model, q0: np.ndarray, contacts: list[Contact], cfg: 
             ok = False
     for c in active if ok else ():  # (a tilted sole's low corner placed the others: no gaps)
         path = ("contacts", c.name, "frame")
-        gap = float(np.min(_world_corners(data, c)[:, 2]))
+        gap = float(np.min(sole_corners(data, c)[:, 2]))
         if gap > SOLE_GAP_MAX:
             src.problem(path, "active at start but not on the ground at the initial pose",
                         Kind(text=f"frame {c.frame!r} {1e3 * gap:.1f} mm above it"),
@@ -131,7 +128,6 @@ class Bend:
     lower: float  # the joint's range [rad or m]
     upper: float
     motion: np.ndarray  # world velocity of the limb's far end (its mass centre) per unit +
-    position: np.ndarray  # joint origin, world
 
     @property
     def range_words(self) -> str:
@@ -151,7 +147,6 @@ class Axes:
     forward: np.ndarray
     left: np.ndarray
     up: np.ndarray
-    mid: np.ndarray  # a point of its sagittal plane
 
 
 def _pairs(names: list[str], positions: dict[str, np.ndarray]) -> list[tuple[str, str]]:
@@ -179,15 +174,6 @@ def _pairs(names: list[str], positions: dict[str, np.ndarray]) -> list[tuple[str
     return pairs
 
 
-def _subtree_com(model: pin.Model, data: pin.Data, jid: int) -> np.ndarray | None:
-    total, moment = 0.0, np.zeros(3)
-    for k in model.subtrees[jid]:
-        inertia = model.inertias[k]
-        total += inertia.mass
-        moment += inertia.mass * (data.oMi[k].act(inertia.lever))
-    return moment / total if total > 0 else None
-
-
 @dataclass(frozen=True)
 class Bends:
     bends: list[Bend]  # every revolute or prismatic joint, model order
@@ -200,25 +186,21 @@ def bend_directions(robot: Robot) -> Bends:
     moves its limb at the initial pose; and the left/right pairs found."""
     model, q = robot.model, robot.q0
     data = model.createData()
-    pin.forwardKinematics(model, data, q)
-    pin.computeJointJacobians(model, data, q)
+    pin.centerOfMass(model, data, q, True)  # subtree masses, CoMs (data.com[i]: in i's frame)
+    pin.computeJointJacobians(model, data, q)  # data.J: every joint's motion, WORLD frame
     joints = sorted(robot.joints + robot.passive, key=lambda j: j.idx_v)
-    positions, screws, ranges = {}, {}, {}
-    for j in joints:
-        jid = model.getJointId(j.name)
-        positions[j.name] = data.oMi[jid].translation.copy()
-        jac = pin.getJointJacobian(model, data, jid, pin.ReferenceFrame.WORLD)
-        screws[j.name] = (jid, jac[:3, j.idx_v].copy(), jac[3:, j.idx_v].copy())
-        ranges[j.name] = (j.lower, j.upper)
-    pairs = _pairs([j.name for j in joints], positions)
+    ids = {j.name: model.getJointId(j.name) for j in joints}
+    positions = {name: data.oMi[jid].translation.copy() for name, jid in ids.items()}
+    pairs = _pairs(list(ids), positions)
     axes = _axes(pairs, positions)
     bends = []
     for j in joints:
-        jid, lin, ang = screws[j.name]
-        far = _subtree_com(model, data, jid)
-        point = far if far is not None else positions[j.name]
+        jid = ids[j.name]
+        lin, ang = data.J[:3, j.idx_v], data.J[3:, j.idx_v]
+        # the limb's far end: the mass centre of the joint's subtree (a massless one: the origin)
+        point = data.oMi[jid].act(data.com[jid]) if data.mass[jid] > 0 else positions[j.name]
         motion = lin + np.cross(ang, point)  # velocity of the far end (WORLD: about the origin)
-        bends.append(_describe(j.name, ang, motion, positions[j.name], ranges[j.name], axes))
+        bends.append(_describe(j.name, ang, motion, (j.lower, j.upper), axes))
     return Bends(bends, pairs, axes)
 
 
@@ -228,38 +210,35 @@ def _axes(pairs: list[tuple[str, str]], positions: dict[str, np.ndarray]) -> Axe
     lateral = np.sum([d * np.array([1.0, 1.0, 0.0]) for d in diffs], axis=0) if diffs else None
     if lateral is None or np.linalg.norm(lateral) < 1e-3:
         left = np.array([0.0, 1.0, 0.0])
-        mid = np.zeros(3)
     else:
         left = lateral / np.linalg.norm(lateral)
-        mid = np.mean([0.5 * (positions[a] + positions[b]) for a, b in pairs], axis=0)
-    return Axes(np.cross(left, up), left, up, mid)
+    return Axes(np.cross(left, up), left, up)
 
 
-def _describe(name: str, ang: np.ndarray, motion: np.ndarray, position: np.ndarray,
-              limits: tuple[float, float], axes: Axes) -> Bend:
+def _describe(name: str, ang: np.ndarray, motion: np.ndarray, limits: tuple[float, float],
+              axes: Axes) -> Bend:
     f, lt, u = axes.forward, axes.left, axes.up
     lo, hi = limits
     if np.linalg.norm(ang) < 1e-9:  # prismatic: the direction it slides
         words = _words(motion, ((f, "forward", "backward"), (lt, "left", "right"),
                                 (u, "up", "down")))
-        return Bend(name, "slide", f"slides {words[0]}", f"slides {words[1]}", lo, hi, motion,
-                    position)
+        return Bend(name, "slide", f"slides {words[0]}", f"slides {words[1]}", lo, hi, motion)
     comps = np.array([ang @ f, ang @ lt, ang @ u])
     kind = ("roll", "pitch", "yaw")[int(np.argmax(np.abs(comps)))]
     if kind == "yaw":
         plus, minus = ("turns left", "turns right") if comps[2] > 0 else ("turns right",
                                                                           "turns left")
-        return Bend(name, kind, plus, minus, lo, hi, motion, position)
+        return Bend(name, kind, plus, minus, lo, hi, motion)
     lever = np.linalg.norm(motion)
     if lever < 1e-3:  # the limb's mass centre on the axis: say how it tilts
         sign = comps[1] if kind == "pitch" else comps[0]
         words = ("tilts forward", "tilts backward") if kind == "pitch" else ("tilts right",
                                                                              "tilts left")
         plus, minus = words if sign > 0 else words[::-1]
-        return Bend(name, kind, plus, minus, lo, hi, motion, position)
+        return Bend(name, kind, plus, minus, lo, hi, motion)
     side = (f, "forward", "backward") if kind == "pitch" else (lt, "left", "right")
     plus, minus = _words(motion, (side, (u, "up", "down")))
-    return Bend(name, kind, plus, minus, lo, hi, motion, position)
+    return Bend(name, kind, plus, minus, lo, hi, motion)
 
 
 def _words(v: np.ndarray, options: tuple) -> tuple[str, str]:

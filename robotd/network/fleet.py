@@ -187,10 +187,9 @@ def run(args: argparse.Namespace) -> int:
         return 2
     import zenoh
 
-    conf = zenoh.Config()
-    for k, v in values.items():
-        conf.insert_json5(k, json.dumps(v))
-    session = zenoh.open(conf)
+    from robotd.network.zconfig import zenoh_config
+
+    session = zenoh.open(zenoh_config(values))
     try:
         missing = reach(session, robots, args.timeout)
         if missing:

@@ -33,7 +33,7 @@ from typing import Any
 
 from robotd.daemon import commands
 from robotd.daemon.server import Throttled, decode
-from robotd.daemon.status import StreamView, format_body, format_status, snapshot_age
+from robotd.daemon.status import StreamView, format_status
 from robotd.errors import UserError
 from robotd.limits import LIMITS
 from robotd.network import keys, messages
@@ -75,7 +75,6 @@ class _Pending:
 @dataclass
 class Counters:
     published: int = 0  # snapshots published
-    skipped: int = 0  # snapshots the thread never saw (it was slower than the loop's)
     targets: int = 0  # targets posted to the loop
     refused: int = 0  # targets and commands refused (bad message, validation, the loop)
     queries: int = 0  # command queries answered
@@ -165,9 +164,9 @@ class Network:
         if self.net.security.commands != "none":
             for name, ros_type in (("robotd/target", messages.POSE_STAMPED),
                                    ("robotd/target_point", messages.POINT_STAMPED)):
+                pattern = self._target_pattern(name, ros_type)
                 self.declared.append(s.declare_subscriber(
-                    self._target_pattern(name, ros_type),
-                    lambda sample, t=ros_type, n=name: self._on_target(sample, n, t)))
+                    pattern, lambda sample, t=ros_type, p=pattern: self._on_target(sample, p, t)))
         self._thread = threading.Thread(target=self._run, name="robotd-network", daemon=True)
         self._thread.start()
         sec = self.net.security
@@ -238,8 +237,8 @@ class Network:
         if snap is self._last_snap or "stats" not in snap:
             return
         self._last_snap = snap
-        now_ns = time.time_ns()
-        age = max(0.0, d.clock.now() - snap["now"])
+        now_ns, now = time.time_ns(), d.clock.now()
+        age = max(0.0, now - snap["now"])
         stamp = now_ns - int(age * 1e9)  # when the loop took the snapshot, on the wall clock
         present, keys_ = snap["present"], snap.get("keys") or [j.id for j in d.joints]
         states = [None if present is None else present.servos.get(k) for k in keys_]
@@ -253,11 +252,9 @@ class Network:
         if base is not None:
             self.pubs["tf"].put(messages.transform(stamp, "world", self.base_link, base[:3],
                                                    base[3:7]), now_ns)
-        body = format_body(snap, d.joints)
+        status = format_status(snap, d.joints, now)
         self.pubs["diagnostics"].put(messages.diagnostics(
-            stamp, messages.status_diagnostics(body, self.robot.name)), now_ns)
-        age_now = snapshot_age(snap, d.clock.now())
-        status = {**body, "age_ms": age_now.ms, "stalled": age_now.stalled}  # format_status's
+            stamp, messages.status_diagnostics(status, self.robot.name)), now_ns)
         self.pubs["robotd/status"].put(messages.string(json.dumps(status, allow_nan=False)),
                                        now_ns)
         self.counters.published += 1
@@ -299,10 +296,11 @@ class Network:
         topic = self.topic(f"{prefix}/TRACK", ros_type)
         return self.key(topic).replace("/TRACK", "/*")
 
-    def _on_target(self, sample: Any, prefix: str, ros_type: str) -> None:
-        """A zenoh thread: decode, check, post; a refusal is logged (throttled)."""
+    def _on_target(self, sample: Any, pattern: str, ros_type: str) -> None:
+        """A zenoh thread: a sample on `pattern` (`_target_pattern`): decode, check, post; a
+        refusal is logged (throttled)."""
         key = str(sample.key_expr)
-        head = self._target_pattern(prefix, ros_type).split("/*")
+        head = pattern.split("/*")
         track = key[len(head[0]) + 1:len(key) - len(head[1])] if len(head) == 2 else ""
         try:
             data = sample.payload.to_bytes()

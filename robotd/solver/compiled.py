@@ -3,8 +3,9 @@ behind the Python `solve`'s signature: `control.solver: native` (SolverParams.so
 
 The Python tracks and contacts are mirrored into C++ objects when they change (a new set, a
 target changed by `set_trajectory`, a `bind`); each tick is then one call into C++ with (t, q,
-v, warm start), and the Solution comes back as its fields. The model reaches C++ through
-Pinocchio's own serialization of the Python `pin.Model`: exactly the same model.
+v, warm start), and the Solution's fields come back (`solve` makes the Solution of them). The
+model reaches C++ through Pinocchio's own serialization of the Python `pin.Model`: exactly the
+same model.
 
 The module is optional at import: robotd imports without it, and only a solve asked to be
 native reports that it is missing (`NativeUnavailable`, one line saying how to rebuild or to
@@ -18,6 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from robotd.checks import Check
 from robotd.errors import UserError
 from robotd.solver.rows import RowStack
 from robotd.solver.tracks.base import Track
@@ -30,7 +32,7 @@ from robotd.solver.tracks.posture import PostureTrack
 from robotd.solver.trajectory import Trajectory
 
 if TYPE_CHECKING:
-    from robotd.solver.solve import Solution, SolverParams, State, Workspace
+    from robotd.solver.solve import SolverParams, State, Workspace
 
 try:
     from robotd.solver import _native
@@ -56,9 +58,6 @@ def require() -> None:
             f"control.solver: native, but the compiled solver core robotd.solver._native does not "
             f"load ({_IMPORT_ERROR}); rebuild it with `pip install -e .` in the source tree (needs "
             f"a C++17 compiler and CMake), or set control.solver: python")
-
-
-_PRIORITY = {"high": "high", "low": "low", "posture": "posture"}
 
 
 def _trajectory(tr: Trajectory):
@@ -144,7 +143,7 @@ def mirror(track: Track, nv: int):
         raise TypeError(f"track {track.name!r}: the native solver has no {type(track).__name__} "
                         f"(use control.solver: python)")
     out.name = track.name
-    out.priority = getattr(_native.Priority, _PRIORITY[track.priority])
+    out.priority = getattr(_native.Priority, track.priority)
     out.weight = float(track.weight)
     out.kp, out.kd = float(track.gains.kp), float(track.gains.kd)
     out.balance = bool(track.balance)
@@ -205,9 +204,8 @@ class NativeSolver:
                 tuple(RowStack.signature_of(tracks)))
 
     def solve(self, state: State, tracks: Sequence[Track], contacts: Sequence[ContactTrack],
-              params: SolverParams) -> Solution:
-        from robotd.solver.solve import Solution
-
+              params: SolverParams) -> dict:
+        """One tick: the fields of its `Solution`."""
         key = self._key_of(tracks, contacts)
         if key != self._key:
             nv = self.nv
@@ -216,9 +214,10 @@ class NativeSolver:
             self._key, self._held = key, (list(tracks), list(contacts))
         if self._params is None or self._params[0] is not params:
             self._params = (params, native_params(params))
-        fields = self.core.solve(state.t, state.q, state.v, list(state.active), self._params[1])
+        fields = self.core.solve(state.t, state.q, state.v, state.active, self._params[1])
+        fields["failed"] = [Check(name) for name in fields["failed"]]
         self.kin.defer(state.q, state.v)  # readers after the tick see this state
-        return Solution(**fields)
+        return fields
 
 
 def forces(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray,
@@ -235,8 +234,9 @@ def forces(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray,
 
 
 def native_solve(ws: Workspace, state: State, tracks: Sequence[Track],
-                 contacts: Sequence[ContactTrack], params: SolverParams) -> Solution:
-    """`solve` by the compiled core (one per workspace, made on first use)."""
+                 contacts: Sequence[ContactTrack], params: SolverParams) -> dict:
+    """`solve` by the compiled core (one per workspace, made on first use): the fields of the
+    tick's `Solution`."""
     solver = ws.native
     if solver is None:
         solver = ws.native = NativeSolver(ws)

@@ -109,7 +109,7 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
 
     `params.solver` "native": the same tick by the compiled core (`robotd.solver.compiled`)."""
     if params.solver == "native":
-        return native_solve(ws, state, tracks, contacts, params)
+        return Solution(**native_solve(ws, state, tracks, contacts, params))
     q, v, t = state.q, state.v, state.t
     kin = ws.kin.update(q, v)
     polygon = ws.hull.polygon(kin.data, [c.contact for c in contacts])

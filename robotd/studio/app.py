@@ -10,10 +10,11 @@ calls the solver and the solver never waits for the scene.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import Future
 from pathlib import Path
 from typing import Protocol
@@ -29,7 +30,7 @@ from robotd.studio import keyframes
 from robotd.studio.figure import figure_of
 from robotd.studio.live import Handle, LiveSolver, View
 from robotd.studio.playback import Playback
-from robotd.studio.scene import Scene
+from robotd.studio.scene import Scene, check_words
 
 log = logging.getLogger("robotd.studio")
 
@@ -145,6 +146,14 @@ class Studio:
         with contextlib.suppress(Exception):  # the panel may be gone (closing)
             self.msg.content = line.replace("*", "\\*")
 
+    @contextlib.contextmanager
+    def _said(self) -> Iterator[None]:
+        """A panel action: a UserError it raises is said in the panel, in one line."""
+        try:
+            yield
+        except UserError as exc:
+            self._say(" ".join(exc.lines))
+
     def _freeze(self) -> None:
         if isinstance(self.source, LiveSolver):
             self.source.freeze(not self.run_box.value)
@@ -189,44 +198,36 @@ class Studio:
         return names
 
     def _capture(self) -> None:
-        try:
+        with self._said():
             t = float(self.cap_t.value)
             names = self.capture(t)
             self.cap_t.value = round(t + 1.0, 3)
             self._say(f"captured {', '.join(names) or 'no track'} at t = {t:g} s")
-        except UserError as exc:
-            self._say(" ".join(exc.lines))
 
     def _kf_move(self) -> None:
         key = self._kf_key()
         if key is None or self.spec is None:
             return
-        try:
+        with self._said():
             self.spec = keyframes.move_keyframe(self.spec, key[0], key[1], self.kf_time.value)
             self._kf_refresh()
             self._say(f"{key[0]}[{key[1]}] now at {self.kf_time.value:g} s")
-        except UserError as exc:
-            self._say(" ".join(exc.lines))
 
     def _kf_delete(self) -> None:
         key = self._kf_key()
         if key is None or self.spec is None:
             return
-        try:
+        with self._said():
             self.spec = keyframes.delete_keyframe(self.spec, *key)
             self._kf_refresh()
-        except UserError as exc:
-            self._say(" ".join(exc.lines))
 
     def _run_spec(self) -> None:
         if self.spec is None or not isinstance(self.source, LiveSolver):
             return
-        try:
+        with self._said():
             self.source.replace(keyframes.build(self.spec, self.robot))
             self._bound_handles = None
             self._say("running the keyframes from t = 0")
-        except UserError as exc:
-            self._say(" ".join(exc.lines))
 
     def save(self, path: str | Path) -> Path:
         """Write the authored choreography (checked by loading it as generate would)."""
@@ -237,10 +238,9 @@ class Studio:
 
     def _save(self) -> None:
         try:
-            path = self.save(self.save_path.value)
-            self._say(f"saved {path} (robotd generate CONFIG {path} -o out.npz)")
-        except UserError as exc:
-            self._say(" ".join(exc.lines))
+            with self._said():
+                path = self.save(self.save_path.value)
+                self._say(f"saved {path} (robotd generate CONFIG {path} -o out.npz)")
         except OSError as exc:
             self._say(f"{self.save_path.value}: cannot write ({exc.strerror or exc})")
 
@@ -297,7 +297,7 @@ class Studio:
             if view is None:
                 return None
             if not self.ghost_box.value:
-                view = _without_ghost(view)
+                view = dataclasses.replace(view, ghost=None)
         else:
             self._drawn_views = -1
         self.scene.draw(view)
@@ -325,12 +325,7 @@ class Studio:
         if view.realtime is not None:
             words.append(f"({view.realtime:.2f}× real time)")
         words.append("✔ valid" if view.valid else "✘ **invalid**")
-        if view.failed:
-            words.append("checks failed: " + ", ".join(view.failed))
-        if view.corrected:
-            words.append("corrected")
-        if view.gave_way:
-            words.append("gave way: " + ", ".join(view.gave_way))
+        words += check_words(view, "checks failed: ")
         self.info.content = "  \n".join([" ".join(words[:2]), " · ".join(words[2:])])
 
     def close(self) -> None:
@@ -339,9 +334,3 @@ class Studio:
         self.source.stop()
         with contextlib.suppress(Exception):
             self.server.stop()
-
-
-def _without_ghost(view: View) -> View:
-    import dataclasses
-
-    return dataclasses.replace(view, ghost=None)

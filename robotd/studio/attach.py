@@ -24,7 +24,7 @@ from robotd.errors import UserError
 from robotd.limits import LIMITS
 from robotd.model.robot import Robot, load_robot
 from robotd.robotctl import connect
-from robotd.studio.live import Handle, Target, View
+from robotd.studio.live import Handle, PendingTarget, Target, View, queue_target
 
 CONNECT_SECONDS = 10.0  # s: the daemon answers the subscribe within this
 REPLY_SECONDS = LIMITS.reply_seconds + 5.0  # s: a target's reply
@@ -107,7 +107,7 @@ class Attached:
         self.closed = threading.Event()
         self._stop = threading.Event()
         self._lock = threading.Lock()
-        self._pending: dict[str, tuple[list[float], float, list[Future]]] = {}
+        self._pending: dict[str, PendingTarget] = {}
         self._wake = threading.Event()
         self.sock.settimeout(None)
         self._reader = threading.Thread(target=self._read, name="studio-attach", daemon=True)
@@ -124,11 +124,8 @@ class Attached:
         return self._views
 
     def set_target(self, track: str, value: Sequence[float], duration: float) -> Future:
-        fut: Future = Future()
         with self._lock:
-            old = self._pending.get(track)
-            futures = [*old[2], fut] if old is not None else [fut]
-            self._pending[track] = ([float(x) for x in value], float(duration), futures)
+            fut = queue_target(self._pending, track, value, duration)
         self._wake.set()
         return fut
 
@@ -199,7 +196,7 @@ class Attached:
             return ()
         model = self.robot.model
         pin.framesForwardKinematics(model, self._data, q)
-        com = pin.centerOfMass(model, self._data, q)
+        com = pin.centerOfMass(model, self._data, pin.KinematicLevel.POSITION)  # of that pass
         values = {t["name"]: t["value"] for t in tracks}
         out = []
         for h in self.handles:
@@ -222,9 +219,9 @@ class Attached:
                 self._wake.clear()
                 with self._lock:
                     pending, self._pending = self._pending, {}
-                for track, (value, duration, futures) in pending.items():
-                    line = json.dumps({"cmd": "target", "track": track, "value": value,
-                                       "duration": duration}).encode() + b"\n"
+                for track, p in pending.items():
+                    line = json.dumps({"cmd": "target", "track": track, "value": p.value,
+                                       "duration": p.duration}).encode() + b"\n"
                     for attempt in range(2):  # a connection closed while idle: once more
                         try:
                             if conn is None:
@@ -246,7 +243,7 @@ class Attached:
                             reply = {"ok": False, "error": f"the daemon did not answer ({exc})"}
                             if attempt or self._stop.is_set():
                                 break
-                    for fut in futures:
+                    for fut in p.futures:
                         if isinstance(reply, dict) and reply.get("ok"):
                             fut.set_result(reply)
                         else:

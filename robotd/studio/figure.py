@@ -59,7 +59,8 @@ class Figure:
         return sorted({s.joint for s in self.shapes})
 
 
-def _wxyz(rot: np.ndarray) -> tuple[float, float, float, float]:
+def to_wxyz(rot: np.ndarray) -> tuple[float, float, float, float]:
+    """A rotation matrix as a unit quaternion (w, x, y, z), viser's order."""
     q = pin.Quaternion(rot)
     return (float(q.w), float(q.x), float(q.y), float(q.z))
 
@@ -67,7 +68,7 @@ def _wxyz(rot: np.ndarray) -> tuple[float, float, float, float]:
 def _shape(joint: int, kind: Kind, placement: pin.SE3, size: tuple[float, ...],
            color: tuple[int, int, int], **kw) -> Shape:
     return Shape(joint, kind, tuple(float(x) for x in placement.translation),  # type: ignore[arg-type]
-                 _wxyz(placement.rotation), tuple(float(x) for x in size), color, **kw)
+                 to_wxyz(placement.rotation), tuple(float(x) for x in size), color, **kw)
 
 
 def figure_height(robot: Robot) -> float:
@@ -87,7 +88,7 @@ def joint_poses(robot: Robot, data: pin.Data, q: np.ndarray,
     for k, j in enumerate(joints):
         m = data.oMi[j]
         pos[k] = m.translation
-        rot[k] = _wxyz(m.rotation)
+        rot[k] = to_wxyz(m.rotation)
     return pos, rot
 
 

@@ -204,10 +204,24 @@ def contact_forces(ws: Workspace, motion: Motion, q: np.ndarray, v: np.ndarray,
 
 
 @dataclass
-class _Pending:
+class PendingTarget:
+    """A track's target change not applied (or sent) yet: the newest value and duration, and
+    the Future of every change it replaced."""
+
     value: list[float]
     duration: float
     futures: list[Future]
+
+
+def queue_target(pending: dict[str, PendingTarget], track: str, value: Sequence[float],
+                 duration: float) -> Future:
+    """Queue a change of `track` in `pending` (the caller holds its lock): it replaces one not
+    applied yet, whose Future gets the newer one's outcome too."""
+    fut: Future = Future()
+    old = pending.get(track)
+    pending[track] = PendingTarget([float(x) for x in value], float(duration),
+                                   [*old.futures, fut] if old is not None else [fut])
+    return fut
 
 
 class LiveSolver:
@@ -226,7 +240,7 @@ class LiveSolver:
         self.clock = clock
         self.publish_every = 1.0 / publish_hz
         self._lock = threading.Lock()
-        self._pending: dict[str, _Pending] = {}
+        self._pending: dict[str, PendingTarget] = {}
         self._restart = False
         self._stop = threading.Event()
         self._running = threading.Event()  # cleared: frozen (the clock stands still)
@@ -268,12 +282,8 @@ class LiveSolver:
         """Queue a target change; the Future gets the TargetChange (or the UserError) once the
         thread applied it. A newer change of the same track replaces one not applied yet (both
         Futures get the newer one's outcome)."""
-        fut: Future = Future()
         with self._lock:
-            old = self._pending.get(track)
-            futures = ([*old.futures, fut] if old is not None else [fut])
-            self._pending[track] = _Pending([float(x) for x in value], float(duration), futures)
-        return fut
+            return queue_target(self._pending, track, value, duration)
 
     def restart(self) -> None:
         """Back to the choreography's start (the thread rebuilds both motions)."""

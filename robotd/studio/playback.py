@@ -94,6 +94,12 @@ def read_recording(path: str | Path, robot: Robot) -> Recorded:
                  rows("valid"), rows("corrected"), failed, rows("zmp_margin"), consistency)
 
 
+def _tick_at(times: np.ndarray, t: float) -> int:
+    """The last tick at or before time t (clamped to the recording)."""
+    i = int(np.searchsorted(times, t, side="right")) - 1
+    return min(max(i, 0), len(times) - 1)
+
+
 class Playback:
     """Recordings on one timeline: tick i of the first; the others at the same time."""
 
@@ -113,8 +119,7 @@ class Playback:
 
     def index_at(self, t: float) -> int:
         """The tick of the first recording at time t (clamped)."""
-        i = int(np.searchsorted(self.main.t, t, side="right")) - 1
-        return min(max(i, 0), self.ticks - 1)
+        return _tick_at(self.main.t, t)
 
     def view(self, i: int) -> View:
         m = self.main
@@ -128,7 +133,7 @@ class Playback:
         if m.sim_q is not None:
             extra.append(np.array(m.sim_q[i]))
         for other in self.tracks[1:]:
-            k = min(max(int(np.searchsorted(other.t, t, side="right")) - 1, 0), len(other.t) - 1)
+            k = _tick_at(other.t, t)
             extra.append(np.array(other.q[k]))
             if other.sim_q is not None:
                 extra.append(np.array(other.sim_q[k]))

@@ -15,7 +15,7 @@ import pinocchio as pin
 import viser
 
 from robotd.model.robot import Robot
-from robotd.studio.figure import Figure, Shape, joint_poses
+from robotd.studio.figure import Figure, Shape, joint_poses, to_wxyz
 from robotd.studio.live import Handle, View
 
 GREEN = (40, 180, 70)
@@ -36,9 +36,17 @@ class FigureNodes:
     frames: list[viser.FrameHandle]
 
 
-def _wxyz(rot: np.ndarray) -> tuple[float, float, float, float]:
-    q = pin.Quaternion(rot)
-    return (float(q.w), float(q.x), float(q.y), float(q.z))
+def check_words(view: View, failed: str) -> list[str]:
+    """What the checks of a view say: the ones it failed (after `failed`), whether the correction
+    ran, the tracks that gave way."""
+    words = []
+    if view.failed:
+        words.append(failed + ", ".join(view.failed))
+    if view.corrected:
+        words.append("corrected")
+    if view.gave_way:
+        words.append("gave way: " + ", ".join(view.gave_way))
+    return words
 
 
 class Scene:
@@ -201,13 +209,8 @@ class Scene:
             self.capture.visible = False
         self._forces(view)
         self._targets(view)
-        words = [f"t {view.t:.2f} s", "valid" if view.valid else "INVALID"]
-        if view.failed:
-            words.append("failed " + ", ".join(view.failed))
-        if view.corrected:
-            words.append("corrected")
-        if view.gave_way:
-            words.append("gave way: " + ", ".join(view.gave_way))
+        words = [f"t {view.t:.2f} s", "valid" if view.valid else "INVALID",
+                 *check_words(view, "failed ")]
         if view.zmp_margin is not None and np.isfinite(view.zmp_margin):
             words.append(f"ZMP margin {1e3 * view.zmp_margin:.1f} mm")
         self.status.text = "  ·  ".join(words)
@@ -243,4 +246,4 @@ class Scene:
                 continue  # a gizmo being dragged is where the pointer puts it
             g.position = tuple(float(x) for x in tg.position)
             if tg.rotation is not None:
-                g.wxyz = _wxyz(tg.rotation)
+                g.wxyz = to_wxyz(tg.rotation)

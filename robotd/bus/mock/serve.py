@@ -82,7 +82,7 @@ def faults_from_args(args, robot: Robot) -> dict[str, Faults]:
     """Each bus's faults (by bus name) from the command line."""
     target = _Target(robot)
     extra = dict(corrupt_fraction=args.corrupt, delay=args.delay,
-                 short_reads=getattr(args, "short_reads", 0.0))
+                 short_reads=args.short_reads)
     faults = {name: Faults(**extra) for name in target.buses}
     for text in args.silent:
         bus, rest = target.servo(text, "--silent", "ID:START[:DURATION]")
@@ -108,7 +108,7 @@ def faults_from_args(args, robot: Robot) -> dict[str, Faults]:
             raise UserError(f"--vanish: expected [BUS/]START:DURATION (got {text!r})")
         for name in [bus] if bus else target.buses:
             faults[name].vanish.append(Window(parts[0], parts[1], _after_torque(rest, 0)))
-    for text in getattr(args, "late_ping", []):
+    for text in args.late_ping:
         bus, rest = target.servo(text, "--late-ping", "ID:DELAY_MS[:COUNT]")
         parts = parse_window(rest, "--late-ping")
         if len(parts) not in (2, 3) or parts[1] < 0 or (len(parts) == 3 and parts[2] < 0):

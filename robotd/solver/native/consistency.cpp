@@ -286,15 +286,8 @@ bool HullCache::still_hull(const std::vector<Vector2d>& pts) const {
   return true;
 }
 
-Polygon HullCache::polygon(const std::vector<long long>& key,
-                           const std::vector<Eigen::Matrix<double, 2, 4>>& xy,
-                           const std::vector<Eigen::MatrixXd>& corners) {
+Polygon HullCache::polygon(const std::vector<long long>& key, const std::vector<Vector2d>& pts) {
   if (key.empty()) return {};
-  std::vector<Vector2d> pts;
-  for (size_t i = 0; i < xy.size(); ++i) {
-    Eigen::MatrixXd w = xy[i] * corners[i];  // 2 x K
-    for (Eigen::Index k = 0; k < w.cols(); ++k) pts.emplace_back(w(0, k), w(1, k));
-  }
   bool same = has_key_ && key == key_;
   if (same && still_hull(pts)) {
     Polygon out;

@@ -66,11 +66,8 @@ Admissible admissible_wrench(const Check& chk, const Polygon& polygon, double mu
 // The support polygon of the active contacts, its hull kept while it still is one (HullCache).
 class HullCache {
  public:
-  // key: identities of the contacts; corners: per contact 4 x K homogeneous sole corners;
-  // xy: per contact the first two rows of its frame's homogeneous matrix (2 x 4).
-  Polygon polygon(const std::vector<long long>& key,
-                  const std::vector<Eigen::Matrix<double, 2, 4>>& xy,
-                  const std::vector<Eigen::MatrixXd>& corners);
+  // key: identities of the contacts; pts: their soles' corners in world xy, contact by contact.
+  Polygon polygon(const std::vector<long long>& key, const std::vector<Vector2d>& pts);
 
  private:
   bool still_hull(const std::vector<Vector2d>& pts) const;

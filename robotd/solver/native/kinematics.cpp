@@ -46,9 +46,7 @@ Matrix6d Placement::dual_action() const {
   return x;
 }
 
-int Model::nq() const { return impl_->model.nq; }
 int Model::nv() const { return impl_->model.nv; }
-int Model::nframes() const { return static_cast<int>(impl_->model.nframes); }
 Model::~Model() = default;
 
 struct Kinematics::Impl {
@@ -85,8 +83,6 @@ Kinematics::Kinematics(std::shared_ptr<const Model> model)
 }
 
 Kinematics::~Kinematics() = default;
-
-int Kinematics::nv() const { return impl_->model.nv; }
 
 void Kinematics::update(const VectorXd& q, const VectorXd& v) {
   auto& m = *impl_;

@@ -43,9 +43,7 @@ class Model {
  public:
   explicit Model(const std::string& text);
   ~Model();
-  int nq() const;
   int nv() const;
-  int nframes() const;
   struct Impl;
   const Impl& impl() const { return *impl_; }
 
@@ -68,7 +66,6 @@ class Kinematics {
   // torques of a tick ask again for the θ̈ the check already asked for.
   const VectorXd& rnea(const VectorXd& q, const VectorXd& v, const VectorXd& a);
   MatrixXd crba(const VectorXd& q);  // symmetric
-  int nv() const;
 
  private:
   struct Impl;

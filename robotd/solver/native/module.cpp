@@ -1,9 +1,8 @@
 // robotd.solver._native: the solver tick bound to Python with nanobind. The Python glue
-// (robotd/solver/native.py) mirrors the Python tracks into these objects when they change and
+// (robotd/solver/compiled.py) mirrors the Python tracks into these objects when they change and
 // calls Solver.solve once per tick.
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
-#include <nanobind/stl/optional.h>
 #include <nanobind/stl/pair.h>
 #include <nanobind/stl/shared_ptr.h>
 #include <nanobind/stl/string.h>
@@ -27,18 +26,6 @@ namespace {
 
 using PolygonArray = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>;
 
-nb::tuple strings(const std::vector<std::string>& xs) {
-  nb::list out;
-  for (const auto& x : xs) out.append(nb::str(x.c_str()));
-  return nb::tuple(out);
-}
-
-nb::list string_list(const std::vector<std::string>& xs) {
-  nb::list out;
-  for (const auto& x : xs) out.append(nb::str(x.c_str()));
-  return out;
-}
-
 // The fields of robotd.solver.Solution.
 nb::dict to_python(Solution&& s) {
   nb::dict d;
@@ -50,7 +37,7 @@ nb::dict to_python(Solution&& s) {
     poly.row(static_cast<Eigen::Index>(k)) = s.polygon[k].transpose();
   d["polygon"] = nb::cast(std::move(poly));
   d["valid"] = s.valid;
-  d["failed"] = string_list(check_names(s.failed));
+  d["failed"] = nb::cast(check_names(s.failed));
   d["corrected"] = s.corrected;
   d["zmp_margin"] = s.zmp_margin;
   d["capture_point"] = nb::cast(Eigen::VectorXd(s.capture_point));
@@ -61,12 +48,10 @@ nb::dict to_python(Solution&& s) {
   d["damping"] = s.damping;
   d["manipulability"] = s.manipulability;
   d["high_rank"] = s.high_rank;
-  d["limited"] = string_list(s.limited);
-  nb::list active;
-  for (const auto& [j, side] : s.active) active.append(nb::make_tuple(j, side));
-  d["active"] = nb::tuple(active);
+  d["limited"] = nb::cast(std::move(s.limited));
+  d["active"] = nb::tuple(nb::cast(std::move(s.active)));
   d["track_scale"] = s.track_scale;
-  d["gave_way"] = strings(s.gave_way);
+  d["gave_way"] = nb::tuple(nb::cast(std::move(s.gave_way)));
   return d;
 }
 
@@ -80,22 +65,14 @@ void set_clip(Track& t, const std::vector<std::tuple<int, int, double>>& groups)
 NB_MODULE(_native, m) {
   m.doc() = "robotd's solver tick in C++ over Pinocchio (mirrors robotd.solver.solve)";
 
-  nb::class_<Model>(m, "Model")
-      .def(nb::init<const std::string&>(), "text"_a,
-           "A model from pin.Model.saveToString() (Pinocchio's own serialization: exact).")
-      .def_prop_ro("nq", &Model::nq)
-      .def_prop_ro("nv", &Model::nv)
-      .def_prop_ro("nframes", &Model::nframes);
+  nb::class_<Model>(m, "Model");
   // Model is held by shared_ptr across the solver and its kinematics.
-  m.def("load_model", [](const std::string& text) { return std::make_shared<Model>(text); });
+  m.def("load_model", [](const std::string& text) { return std::make_shared<Model>(text); },
+        "text"_a, "A model from pin.Model.saveToString() (Pinocchio's own serialization: exact).");
 
   nb::class_<Trajectory>(m, "Trajectory")
       .def(nb::init<Eigen::VectorXd, Eigen::MatrixXd, std::vector<Eigen::MatrixXd>>(),
-           "times"_a, "values"_a, "spline"_a)
-      .def("sample", [](const Trajectory& tr, double t) {
-        Sample s = tr.sample(t);
-        return nb::make_tuple(s.value, s.velocity, s.acceleration, s.moving);
-      });
+           "times"_a, "values"_a, "spline"_a);
 
   nb::enum_<Priority>(m, "Priority")
       .value("high", Priority::high)
@@ -210,25 +187,6 @@ NB_MODULE(_native, m) {
       "offset"_a, "jac"_a, "rhs"_a, "scale"_a, "strict"_a, "m_low"_a, "m_post"_a, "k0"_a,
       "w0"_a, "levels.stacked_levels: (θ̈, k, w, y) or None.");
 
-  m.def(
-      "strict_level",
-      [](const Eigen::VectorXd& a, std::optional<Eigen::MatrixXd> null, const Eigen::MatrixXd& jac,
-         const Eigen::VectorXd& rhs, const Eigen::VectorXd& scale, double eps) {
-        StrictResult r = strict_level(a, null ? &*null : nullptr, jac, rhs, scale, eps);
-        return nb::make_tuple(r.a, r.null, r.rank);
-      },
-      "a"_a, "null"_a.none(), "jac"_a, "rhs"_a, "scale"_a, "eps"_a,
-      "levels.strict_level: (θ̈, N, rank).");
-  m.def(
-      "best_effort_level",
-      [](const Eigen::VectorXd& a, const Eigen::MatrixXd& null, const Eigen::MatrixXd& jac,
-         const Eigen::VectorXd& rhs, const Eigen::VectorXd& scale, double k0, double w0,
-         bool need_null) {
-        BestEffortResult r = best_effort_level(a, null, jac, rhs, scale, k0, w0, need_null);
-        return nb::make_tuple(r.a, r.null, r.k, r.w);
-      },
-      "a"_a, "null"_a, "jac"_a, "rhs"_a, "scale"_a, "k0"_a, "w0"_a, "need_null"_a,
-      "levels.best_effort_level: (θ̈, N or None, k, w).");
 
   nb::class_<Solver>(m, "Solver")
       .def(nb::init<std::shared_ptr<const Model>, JointSet>(), "model"_a, "joints"_a)
@@ -250,7 +208,5 @@ NB_MODULE(_native, m) {
           },
           "q"_a, "v"_a, "a"_a,
           "(τ over all nv, the contacts' wrenches k×6) for θ̈ a at (q, v): "
-          "robotd.solver.torques.generalized_forces.")
-      .def("rows", &Solver::rows, "t"_a, "q"_a, "v"_a, "params"_a,
-           "(weighted J, rhs, drive, damping) of the tick's rows, as solve assembles them.");
+          "robotd.solver.torques.generalized_forces.");
 }

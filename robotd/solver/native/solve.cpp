@@ -4,7 +4,6 @@
 #include <cmath>
 #include <numeric>
 #include <limits>
-#include <set>
 
 #include <Eigen/Cholesky>
 #include <Eigen/SVD>
@@ -45,6 +44,8 @@ void Solver::set_problem(std::vector<std::shared_ptr<ContactTrack>> contacts,
                          std::vector<std::shared_ptr<Track>> tracks) {
   contacts_ = std::move(contacts);
   tracks_ = std::move(tracks);
+  hull_key_.clear();
+  for (const auto& c : contacts_) hull_key_.push_back(c->key);
   stack_ = std::make_unique<RowStack>(nv_, contacts_, tracks_);
 }
 
@@ -493,33 +494,22 @@ Forces Solver::forces(const VectorXd& q, const VectorXd& v, const VectorXd& a) {
   return out;
 }
 
-std::tuple<MatrixXd, VectorXd, VectorXd, VectorXd> Solver::rows(double t, const VectorXd& q,
-                                                                const VectorXd& v,
-                                                                const SolverParams& params) {
-  Solution sol = solve(t, q, v, {}, params);
-  (void)sol;
-  return {stack_->wjac(), stack_->rhs, stack_->drive, stack_->damping};
-}
-
 Solution Solver::solve(double t, const VectorXd& q, const VectorXd& v, const Warm& warm,
                        const SolverParams& params) {
   kin_.update(q, v);
   base_dynamics_done_ = false;
-  std::vector<long long> key;
-  std::vector<Eigen::Matrix<double, 2, 4>> xy;
-  std::vector<Eigen::MatrixXd> corners;
+  std::vector<Vector2d> corners;  // of every sole, world xy
   double mu = std::numeric_limits<double>::infinity();
   for (const auto& c : contacts_) {
-    key.push_back(c->key);
     Placement m = kin_.placement(c->frame_id);
-    Eigen::Matrix<double, 2, 4> h;
+    Eigen::Matrix<double, 2, 4> h;  // the first two rows of the sole frame's homogeneous matrix
     h.leftCols<3>() = m.rotation.topRows<2>();
     h.col(3) = m.translation.head<2>();
-    xy.push_back(h);
-    corners.push_back(c->corners_h);
+    const Eigen::MatrixXd w = h * c->corners_h;  // 2 x K
+    for (Eigen::Index k = 0; k < w.cols(); ++k) corners.emplace_back(w(0, k), w(1, k));
     mu = std::min(mu, c->mu);
   }
-  Polygon polygon = hull_.polygon(key, xy, corners);
+  Polygon polygon = hull_.polygon(hull_key_, corners);
   const bool balancing = joints_.free && !contacts_.empty() && params.consistency;
   stack_->assemble(kin_, t, v, balancing && params.com_in_support ? &polygon : nullptr,
                    params.zmp_margin + params.capture_margin);
@@ -532,10 +522,11 @@ Solution Solver::solve(double t, const VectorXd& q, const VectorXd& v, const War
     const ComKinematics& c = kin_.com();
     support = Support{polygon, mu, c.c, c.vc};
   }
-  const VectorXd rhs = stack_->rhs;
+  const VectorXd& rhs = stack_->rhs;  // assembled once: the tries only read it
   Try first = attempt(pb, rhs, warm, support);
-  const bool use_first = !(balancing && support && !first.ok());
-  Try chosen = use_first ? first : fallback(pb, rhs, *support, first);
+  const unsigned failed = first.failed;
+  Try chosen = balancing && support && !first.ok() ? fallback(pb, rhs, *support, std::move(first))
+                                                   : std::move(first);
   Solution out;
   const Levels& lv = chosen.levels;
   const Check& chk = chosen.check;
@@ -544,7 +535,7 @@ Solution Solver::solve(double t, const VectorXd& q, const VectorXd& v, const War
   out.zmp = chk.zmp;
   out.polygon = polygon;
   out.valid = chosen.valid();
-  out.failed = first.failed;
+  out.failed = failed;
   out.corrected = chosen.corrected;
   out.zmp_margin = chk.zmp_margin;
   out.capture_point = chk.capture_point;

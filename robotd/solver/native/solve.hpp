@@ -2,7 +2,6 @@
 // in their null space, posture beneath, joint-range and tilt rows as an active set, the check
 // (8), the correction with its re-solve, and the fallback in which the tracks give way.
 #pragma once
-#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -109,12 +108,6 @@ class Solver {
   // torques.py), at (q, v): after `solve` at the same state the kinematics, the contact
   // Jacobians and (for the θ̈ the check saw) the RNEA are the tick's own.
   Forces forces(const VectorXd& q, const VectorXd& v, const VectorXd& a);
-  Kinematics& kinematics() { return kin_; }
-  // The rows of a tick as `solve` assembles them (weighted J, right-hand side, drive, damping):
-  // for tests against the Python RowStack.
-  std::tuple<MatrixXd, VectorXd, VectorXd, VectorXd> rows(double t, const VectorXd& q,
-                                                          const VectorXd& v,
-                                                          const SolverParams& params);
 
  private:
   struct Box {
@@ -185,6 +178,7 @@ class Solver {
   HullCache hull_;
   std::vector<std::shared_ptr<ContactTrack>> contacts_;
   std::vector<std::shared_ptr<Track>> tracks_;
+  std::vector<long long> hull_key_;  // the contacts' keys (HullCache)
   std::unique_ptr<RowStack> stack_;
   // The base rows of the mass matrix and of the bias forces at the tick's state (corrections).
   MatrixXd mass_rows_;
@@ -192,8 +186,6 @@ class Solver {
   bool base_dynamics_done_ = false;
   MatrixXd level_jac_;  // the rows of a level pass with range, tilt or correction rows
   VectorXd level_rhs_;
-  VectorXd zone_;
-  double zone_for_ = -1.0;
 };
 
 }  // namespace robotd

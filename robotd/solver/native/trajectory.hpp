@@ -25,8 +25,6 @@ class Trajectory {
   Trajectory(VectorXd times, MatrixXd values, std::vector<MatrixXd> spline);
   Sample sample(double t) const;
   bool is_constant_at(double t, double margin = 0.0) const;
-  double first_time() const { return times_[0]; }
-  Eigen::Index dim() const { return values_.cols(); }
 
  private:
   VectorXd times_;
