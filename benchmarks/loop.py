@@ -7,7 +7,9 @@ tick jitter p50/p99/max, overruns, solver time, the bus's share, CPU % of the da
 
 The solver is the native core (`control.solver: native`) when `robotd.solver._native` is built
 in this Python, else the Python reference; `--solver` chooses. Each case says which solver
-ran; the 500 Hz cases also say whether their tick work p99 met issue 15's target (≤ 0.3 ms).
+ran; the 500 Hz cases also say whether their tick work p99 met issue 15's target (≤ 0.3 ms):
+as wall time (`tick_work`: the bus's waits included) and as the loop thread's CPU time
+(`tick_cpu`: the work itself, without waits on the half-duplex line and the mock's scheduling).
 
 Prints one JSON line: {"solver": ..., "200": {...}, "500": {...}, "500_read_every_2": {...},
 "500_4mbit": {...}}.
@@ -141,6 +143,7 @@ def run(rate: float, seconds: float, read_every: int = 1, baudrate: int | None =
             "overruns": after["overruns"] - before["overruns"],
             "solver_p50_ms": after["solver_p50_ms"], "solver_p99_ms": after["solver_p99_ms"],
             "tick_work_p99_ms": after["tick_work_p99_ms"],
+            **{k: after[k] for k in ("tick_cpu_p50_ms", "tick_cpu_p99_ms")},
             **{k: after[k] for k in ("write_p50_ms", "write_p99_ms", "collect_p50_ms",
                                      "collect_p99_ms", "request_p50_ms", "request_p99_ms")},
             "cpu_percent": round(100 * cpu, 1),
@@ -179,6 +182,7 @@ def main(argv: list[str] | None = None) -> dict:
            "500_4mbit": run_case(500.0, seconds, baudrate=4_000_000, solver=solver)}
     for case in ("500", "500_read_every_2", "500_4mbit"):
         out[case]["tick_work_p99_le_0.3ms"] = out[case]["tick_work_p99_ms"] <= TICK_WORK_TARGET_MS
+        out[case]["tick_cpu_p99_le_0.3ms"] = out[case]["tick_cpu_p99_ms"] <= TICK_WORK_TARGET_MS
     return out
 
 

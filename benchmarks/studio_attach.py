@@ -1,10 +1,12 @@
 """The daemon's loop with a studio attached vs without: overruns per tick over the same stretch.
 
-Runs `robotd mockbus` + `robotd run` (OP3, its reach) twice for SECONDS each: once alone, once
-with `robotd studio --attach` subscribed to the state stream (the studio's page served, drawing
-the stream). Prints one JSON line: ticks and overruns of each run and their overrun shares.
+Runs `robotd mockbus` + `robotd run` (OP3, op3_sway) for SECONDS each, PAIRS times alternately
+alone and with `robotd studio --attach` subscribed to the state stream (the studio's page
+served, drawing the stream; on the same cores). Prints one JSON line: per run the ticks,
+overruns, their share, the loop thread's CPU time per tick and its wall time; the mean overrun
+shares and their difference in percentage points.
 
-    .venv/bin/python benchmarks/studio_attach.py [SECONDS]
+    .venv/bin/python benchmarks/studio_attach.py [SECONDS] [PAIRS]
 """
 
 from __future__ import annotations
@@ -86,14 +88,25 @@ def run(seconds: float, attach: bool) -> dict:
     over = (b.get("overruns") or 0) - (a.get("overruns") or 0)
     return {"ticks": ticks, "overruns": over,
             "overrun_share": round(over / ticks, 5) if ticks else None,
-            "rate_hz": b.get("rate_hz")}
+            "rate_hz": b.get("rate_hz"),
+            # the loop thread's own work per tick (CPU time: without the bus's waits and the
+            # other processes' share of the cores) and as wall time
+            **{k: b.get(k) for k in ("tick_cpu_p50_ms", "tick_cpu_p99_ms", "tick_work_p50_ms",
+                                     "tick_work_p99_ms", "jitter_p99_ms")}}
 
 
 def main() -> None:
     seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 20.0
-    without = run(seconds, attach=False)
-    with_studio = run(seconds, attach=True)
-    print(json.dumps({"seconds": seconds, "without": without, "with_studio": with_studio}))
+    pairs = int(sys.argv[2]) if len(sys.argv) > 2 else 2
+    runs = []
+    for _ in range(pairs):  # alternated, so a drift of the machine's load falls on both
+        runs.append({"without": run(seconds, attach=False), "with_studio": run(seconds, True)})
+    share = {k: sum(r[k]["overrun_share"] or 0.0 for r in runs) / pairs
+             for k in ("without", "with_studio")}
+    print(json.dumps({"seconds": seconds, "pairs": runs,
+                      "overrun_share_mean": {k: round(v, 5) for k, v in share.items()},
+                      "overruns_with_minus_without_percent": round(
+                          100 * (share["with_studio"] - share["without"]), 3)}))
 
 
 if __name__ == "__main__":

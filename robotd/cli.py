@@ -432,6 +432,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--short-reads", type=float, default=0.0, metavar="P",
                    help="each reply loses a random tail with probability P until the first "
                         "torque-on (start-up robustness)")
+    p.add_argument("--hand", action="append", default=[], metavar="ID:TICKS",
+                   help="teach by hand: once servo ID's torque was on, whenever it is off a "
+                        "person moves it to TICKS (at 1 rad/s)")
     p.add_argument("--corrupt", type=float, default=0.0, help="fraction of reply bytes flipped")
     p.add_argument("--delay", type=float, default=0.0, help="extra reply delay [s]")
     p.add_argument("--seed", type=int, default=0, help="seed of the corruption and short reads")
@@ -451,7 +454,9 @@ def build_parser() -> argparse.ArgumentParser:
                                       "through the solver; timeline; keyframes")
     p.add_argument("config", nargs="?", help="robot YAML file (with --attach: default the "
                                              "daemon's)")
-    p.add_argument("choreography", nargs="?", help="choreography YAML (default: the config's)")
+    p.add_argument("choreography", nargs="?", help="choreography YAML (default: the config's; "
+                   "with --attach: the keyframes authored, default a track per non-contact "
+                   "frame)")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to serve on (default 127.0.0.1: reach it through an SSH tunnel)")
     p.add_argument("--port", type=int, default=8080, help="port to serve on (default 8080)")

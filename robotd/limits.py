@@ -60,6 +60,7 @@ class Limits:
     sim_hold_seconds: float = 600.0  # `robotd simulate --hold`: physics run on after the motion
     # --- the loop's clock ----------------------------------------------------------------------
     catch_up_seconds: float = 0.05  # the longest step one tick makes after an overrun
+    timed_ahead_seconds: float = 600.0  # a timed command's `at` (a fleet's start) at most ahead
     # --- buses (robotd/bus) ---------------------------------------------------------------------
     bus_tries: int = 5  # tries of each start-up ping, read and write before it is a bus error
     bus_quiet_seconds: float = 0.02  # a retry waits for this much quiet (late replies drained)

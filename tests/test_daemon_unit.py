@@ -11,6 +11,8 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from robotd.bus.dynamixel import DynamixelBus
 from robotd.bus.mock import MockBus, MockPort, SteppingClock
@@ -76,7 +78,8 @@ class VirtualRig:
         for _ in range(20):
             if replies:
                 return replies[0]
-            self.run_for(self.daemon.period)
+            # a tick at least (a timed command may have moved the next one by half a period)
+            self.run_for(1.5 * self.daemon.period)
         raise AssertionError(f"no reply to {name} within 20 ticks")
 
     def events(self) -> list[dict]:
@@ -320,3 +323,137 @@ def test_a_bounded_run_faulted_ends_at_its_duration_with_status_5(running):
     assert daemon.state == "stopped" and daemon._ended_faulted
     assert rig.stop() == EXIT_FAULTED
     assert all(not s.torque for s in mock.servos.values())
+
+
+class GatedLoader:
+    """The daemon's loader in this process (no child), held at a gate: a test decides when a
+    load is ready, in daemon time."""
+
+    def __init__(self, robot: Robot):
+        self.robot = robot
+        self.gate = threading.Event()
+        self.gate.set()
+        self.finished = threading.Event()
+
+    def load(self, path, name: str) -> Choreography:
+        self.gate.wait(HANG_GUARD)
+        try:
+            return load_choreography(path, self.robot)
+        finally:
+            self.finished.set()
+
+
+@pytest.fixture
+def timed(running):
+    """The running rig with loads from configs/choreography through a GatedLoader; the deadline
+    of every motion tick and the choreography it ran, in order."""
+    robot, mock, daemon, rig = running
+    daemon.loader = GatedLoader(robot)
+    daemon.choreography_dir = CONFIGS / "choreography"
+    ticks: list[tuple[float, str]] = []
+    daemon.tick_observers.append(lambda *_: ticks.append((daemon._deadline,
+                                                          daemon.choreography.name)))
+    return daemon, rig, ticks
+
+
+def _load_reply(daemon, rig, **args) -> dict:
+    """A load through the loop's queue: its reply once the loader (gate open) has built it."""
+    loader = daemon.loader
+    loader.finished.clear()
+    replies: list[dict] = []
+    daemon.post("load", args, replies.append)
+    rig.run_for(daemon.period)  # the loop takes the command
+    assert loader.finished.wait(HANG_GUARD)
+    for _ in range(20):
+        if replies:
+            return replies[0]
+        rig.run_for(1.5 * daemon.period)
+    raise AssertionError("no reply to load")
+
+
+def test_a_timed_load_begins_on_the_tick_at_its_time(timed):
+    """`load FILE at=T` (a fleet's start) arms the ready motion; the loop shifts its ticks' phase
+    once so that a deadline falls on T itself, and that tick writes the new choreography's first
+    goals (the mock's trace: a Sync Write at T). Before it, the old choreography runs on."""
+    daemon, rig, ticks = timed
+    old = daemon.choreography.name
+    at = rig.clock.now() + 0.4 + 0.37 * daemon.period  # off the ticks' phase
+    reply = _load_reply(daemon, rig, file="op3_reach_left.yaml", at=at)
+    assert reply["ok"] and reply["at"] == at and 0 < reply["starts_in"] < 0.4, reply
+    rig.run_for(0.1)  # a status snapshot or two later
+    st = daemon.status()
+    assert st["timed"] == "load op3_reach_left.yaml" and st["timed_at"] == at, st
+    rig.run_for(at - rig.clock.now() + 3 * daemon.period)
+    first = next(k for k, (_, name) in enumerate(ticks) if name != old)
+    assert ticks[first][0] == pytest.approx(at, abs=1e-9)
+    assert ticks[first][1] == "op3_reach_left"
+    # the phase was shifted once, when the load was armed: about `at`, a period apart
+    assert all(b - a == pytest.approx(daemon.period, abs=1e-9)
+               for (a, _), (b, _) in zip(ticks[first - 5:], ticks[first - 4:], strict=False))
+    writes = [e["t"] for e in rig.events() if e.get("inst") == "sync_write"]
+    assert any(abs(t - at) < 2e-6 for t in writes), "no goal write at the start time"
+    st = daemon.status()
+    assert st["began_at"] == pytest.approx(at, abs=1e-9) and st["timed"] is None
+    # the motion began at the start time: its clock is the daemon's since, plus the tick's step
+    assert daemon.motion.t == pytest.approx(ticks[-1][0] - at + daemon.period, abs=1e-9)
+
+
+def test_timed_commands_are_refused_late_cancelled_or_applied_at_their_time(timed):
+    daemon, rig, ticks = timed
+    old = daemon.choreography.name
+    now = rig.clock.now()
+    # `at` not ahead by more than a tick, or too far ahead: refused at once
+    for at, why in ((now, "not ahead of the daemon's clock"),
+                    (now + 1e4, "limits.timed_ahead_seconds")):
+        reply = rig.ask("pause", at=at)
+        assert not reply["ok"] and why in reply["error"], reply
+    # ready only after its time: refused, nothing changes
+    daemon.loader.gate.clear()
+    daemon.loader.finished.clear()
+    replies: list[dict] = []
+    daemon.post("load", {"file": "op3_reach_left.yaml", "at": now + 0.05}, replies.append)
+    rig.run_for(0.1)
+    daemon.loader.gate.set()
+    assert daemon.loader.finished.wait(HANG_GUARD)
+    while not replies:
+        rig.run_for(1.5 * daemon.period)
+    assert not replies[0]["ok"] and "ms after its start time" in replies[0]["error"], replies
+    assert daemon.choreography.name == old
+    # armed, then called off by a pause (what a fleet sends when another robot refused)
+    at = rig.clock.now() + 0.3
+    assert _load_reply(daemon, rig, file="op3_reach_left.yaml", at=at)["ok"]
+    again = rig.ask("resume", at=at + 1)
+    assert not again["ok"] and "one at a time" in again["error"], again
+    reply = rig.ask("pause")
+    assert reply["ok"] and reply["cancelled"] == "load op3_reach_left.yaml", reply
+    assert daemon.state == "paused"
+    rig.run_for(at - rig.clock.now() + 0.05)
+    assert daemon.choreography.name == old and daemon.status()["timed"] is None
+    # a timed resume and pause: applied on the tick at their time
+    for name, before, after in (("resume", "paused", "running"), ("pause", "running", "paused")):
+        at = rig.clock.now() + 0.2 + 0.61 * daemon.period
+        reply = rig.ask(name, at=at)
+        assert reply["ok"] and reply["state"] == before, reply
+        rig.clock.run_until(at - daemon.period / 4, timeout=HANG_GUARD)
+        assert daemon.state == before
+        rig.clock.run_until(at + daemon.period / 4, timeout=HANG_GUARD)
+        assert daemon.state == after and rig.clock.now() == pytest.approx(at, abs=1e-9)
+    # a fault cancels a timed load: the robot never starts it by itself after a resume
+    at = rig.clock.now() + 0.3
+    assert _load_reply(daemon, rig, file="op3_reach_left.yaml", at=at)["ok"]
+    assert rig.ask("torque", on=False)["ok"]
+    assert daemon.state == "faulted" and daemon.status()["timed"] is None
+    rig.run_for(at - rig.clock.now() + 0.05)
+    assert daemon.choreography.name == old
+
+
+@given(st.floats(0.0, 1e5), st.floats(0.0, 600.0), st.floats(1e-4, 0.05))
+def test_the_phase_shift_puts_a_deadline_on_at_within_half_a_period(next_deadline, ahead, period):
+    from robotd.daemon.timed import aligned_deadline
+
+    at = next_deadline + ahead
+    moved = aligned_deadline(next_deadline, at, period)
+    assert abs(moved - next_deadline) <= period / 2 + 1e-9 * max(1.0, at)
+    n = (at - moved) / period
+    assert n >= -1e-9 and abs(n - round(n)) < 1e-6
+    assert aligned_deadline(at + period, at, period) == at + period  # already past: kept

@@ -44,6 +44,12 @@ def fleet(endpoints: dict[str, str], *args: str) -> subprocess.CompletedProcess:
                           cwd=ROOT)
 
 
+def replies(out: subprocess.CompletedProcess) -> dict[str, dict[str, str]]:
+    """robotctl fleet's lines `NAME: KEY=VALUE …` → {NAME: {KEY: VALUE}}."""
+    lines = (line.split(": ", 1) for line in out.stdout.splitlines())
+    return {name: dict(kv.split("=", 1) for kv in rest.split()) for name, rest in lines}
+
+
 def test_fleet_commands_every_robot(two_robots):
     rigs, endpoints = two_robots
     out = fleet(endpoints, "status", "--robots", "a,b")
@@ -66,6 +72,39 @@ def test_fleet_commands_every_robot(two_robots):
     assert out.returncode == 0, out.stderr
     for rig, name in zip(rigs.values(), ("op3_reach_left", "op3_sway"), strict=True):
         rig.wait_status(lambda s, name=name: s["choreography"] == name, name)
+
+    # One start time for both (`--start-in`): each daemon turns it into its own clock (the same
+    # CLOCK_MONOTONIC here) and arms the load for it; the tick at that instant is the unit tests'
+    # (test_daemon_unit) and how close two robots begin, benchmarks/fleet.py's. Far ahead: the
+    # loader runs niced, and on a machine busy with other work a load takes seconds.
+    out = fleet(endpoints, "load", "op3_reach.yaml", "--robots", "a,b", "--start-in", "60s")
+    assert out.returncode == 0, out.stderr
+    said = replies(out)
+    assert all(said[n]["choreography"] == "op3_reach" for n in "ab"), said
+    assert abs(float(said["a"]["at"]) - float(said["b"]["at"])) < 0.5, said  # one instant
+    assert all(0 < float(said[n]["starts_in"]) < 60 for n in "ab"), said
+    for rig in rigs.values():
+        st = rig.wait_status(lambda s: s["timed"] is not None, "the load armed")
+        assert st["timed"] == "load op3_reach.yaml" and st["choreography"] != "op3_reach", st
+    out = fleet(endpoints, "pause", "--robots", "a,b")  # calls it off on both
+    assert out.returncode == 0 and out.stdout.count("cancelled=load op3_reach.yaml") == 2, \
+        out.stdout
+    for rig in rigs.values():
+        st = rig.wait_status(lambda s: s["state"] == "paused", "paused")
+        assert st["timed"] is None and st["choreography"] != "op3_reach", st
+    out = fleet(endpoints, "resume", "--robots", "a,b", "--start-in", "1s")
+    assert out.returncode == 0 and out.stdout.count("state=paused") == 2, out.stdout
+    for rig in rigs.values():
+        rig.wait_status(lambda s: s["state"] == "running" and s["timed"] is None, "resumed")
+
+    # One robot refuses a timed load: the one that took it is paused, its load called off.
+    out = fleet(endpoints, "load", "--robots", "a,b", "--each", "a=op3_reach.yaml",
+                "--each", "b=no_such.yaml", "--start-in", "60s")
+    assert out.returncode == 1 and out.stderr.startswith("robotctl fleet: b: "), out.stderr
+    st = rigs["a"].wait_status(lambda s: s["state"] == "paused", "a paused")
+    assert st["timed"] is None and st["choreography"] == "op3_reach_left", st
+    assert rigs["b"].ctl(cmd="status")["state"] == "running"
+    assert rigs["a"].ctl(cmd="resume")["ok"]
 
     # A robot that does not answer: nothing is sent to any (a is not paused).
     out = fleet(endpoints, "pause", "--robots", "a,c")

@@ -81,7 +81,8 @@ def test_robotctl_payloads_are_valid_requests(argv, payload):
     ({"cmd": "reboot", "id": True}, "reboot.id"),
     ({"cmd": "load", "file": "a\x00b"}, "load.file: a string"),
     ({"cmd": "record", "action": "stop", "file": "x"}, "record stop takes no file"),
-    ({"cmd": "pause", "now": 1}, 'pause: unknown key "now" (it takes no arguments)'),
+    ({"cmd": "hold", "now": 1}, 'hold: unknown key "now" (it takes no arguments)'),
+    ({"cmd": "pause", "now": 1}, 'pause: unknown key "now" (it takes at)'),
     ({"track": "t"}, "missing cmd"),
     ({"cmd": 3}, "unknown cmd 3"),
 ])

@@ -149,3 +149,74 @@ def test_attach_follows_a_daemon_and_sends_drags(tmp_path):
         if att is not None:
             att.stop()
         assert rig.stop() == 0
+
+
+def test_teach_captures_the_pose_the_mock_was_moved_to(tmp_path):
+    """Teach by hand, attached: the studio frees the right arm (`teach`), a person moves the
+    shoulder (the mock's `--hand`: servo 1, limp, is moved to a pose), the present angles stream
+    in, and "capture the present pose" turns them into keyframes of the tracks: the right hand's
+    is its frame's place at that pose (Pinocchio's forward kinematics here, an independent
+    recomputation) relative to where generate binds it; the YAML saved loads unchanged."""
+    import pinocchio as pin
+
+    from robotd.bus.goals import JointTicks
+    from robotd.choreography import load_choreography
+    from robotd.model import load_robot
+    from robotd.studio import keyframes
+    from tests.conftest import CONFIGS
+    from tests.test_daemon import Rig
+
+    pytest.importorskip("viser")
+    from robotd.studio.app import Studio
+    from robotd.studio.attach import Attached
+
+    robot = load_robot(CONFIGS / "op3.yaml")
+    k = next(i for i, j in enumerate(robot.joints) if j.name == "r_sho_pitch")
+    shoulder = robot.joints[k]
+    lo, hi = shoulder.lower, shoulder.upper
+    taught = float(np.clip(robot.q0[shoulder.idx_q] - 0.9, lo + 0.05, hi - 0.05))
+    ticks = int(JointTicks([shoulder]).ticks(np.array([taught]))[0])
+    rig = Rig(tmp_path, mock_args=("--hand", f"{shoulder.id}:{ticks}"))
+    att = studio = None
+    try:
+        rig.wait_state("running")
+        att = Attached(str(rig.sock))
+        studio = Studio(att.robot, att, port=0, spec=keyframes.default_spec(att.robot, "taught"))
+        reply = studio.teach(["r_sho_pitch"])
+        assert reply["ok"] and "r_el" in reply["joints"], reply
+        t0 = time.monotonic()
+        while True:
+            v = att.view()
+            if v is not None and v.present is not None and \
+                    abs(v.present[shoulder.idx_q] - taught) < 0.01:
+                break
+            assert time.monotonic() - t0 < HANG, rig.output()
+            time.sleep(0.05)
+        names = studio.capture_pose(1.5)
+        assert "r_hand" in names, names
+        pose = att.view().present
+        got = np.array(dict(studio.spec.tracks["r_hand"].keyframes)[1.5])
+        # independently: the hand (r_el_link's frame, offset as the config says) at the pose,
+        # less its place at generate's start pose (the robot's q0)
+        spec = robot.config.frames["r_hand"]
+        model, data = robot.model, robot.model.createData()
+        link = model.getFrameId(spec.parent)
+
+        def hand(q):
+            pin.framesForwardKinematics(model, data, q)
+            return data.oMf[link].act(np.array(spec.xyz, dtype=float))
+
+        expected = hand(pose) - hand(robot.q0)
+        assert np.linalg.norm(expected) > 0.03  # the arm really moved
+        np.testing.assert_allclose(got, expected, atol=1e-6)
+        path = studio.save(tmp_path / "taught.yaml")
+        again = load_choreography(path, robot)
+        assert "r_hand" in [tr.name for tr in again.tracks]
+        assert dict(keyframes.read_spec(path).tracks["r_hand"].keyframes)[1.5] == got.tolist()
+        assert att.end_teach().result(timeout=HANG)["state"] == "paused"
+    finally:
+        if studio is not None:
+            studio.close()
+        elif att is not None:
+            att.stop()
+        assert rig.stop() == 0

@@ -146,6 +146,13 @@ def _record_check(args: dict) -> str | None:
 _PATH_HELP = ("a relative path is resolved by the daemon in its configured directory, not in "
               "robotctl's working directory")
 
+# A timed command (robotctl fleet's one start time for every robot): it begins on the tick
+# whose deadline is AT (the loop shifts its ticks' phase once so that one falls on it).
+_AT = Arg("at", "number", "begin at this time of the daemon's clock (CLOCK_MONOTONIC, s), on "
+          "the tick at that instant; it must be ahead by more than a tick and at most "
+          f"{LIMITS.timed_ahead_seconds:g} s (limits.timed_ahead_seconds); robotctl fleet "
+          "--start-in sets it", required=False, minimum=0.0, option=True)
+
 COMMANDS: tuple[Command, ...] = (
     Command("status", "the daemon's state, loop and solver figures, ZMP, tracks and servos "
             "(answered from the loop's last snapshot, never waiting for a tick)", handler=None),
@@ -162,13 +169,13 @@ COMMANDS: tuple[Command, ...] = (
         Arg("duration", "number", "seconds to get there", required=False, default=1.0,
             minimum=0.0, exclusive_minimum=True, option=True))),
     Command("load", "replace the choreography (it starts from the current pose)", (
-        Arg("file", "string", f"the choreography YAML; {_PATH_HELP}", path=True),),
+        Arg("file", "string", f"the choreography YAML; {_PATH_HELP}", path=True), _AT),
         reply_seconds=LIMITS.load_seconds + LIMITS.reply_seconds),  # replies once it is built
     Command("pause", "stop the choreography's clock; the solver keeps the body balanced and it "
-            "comes to rest"),
+            "comes to rest (cancels a timed load, pause or resume not begun yet)", (_AT,)),
     Command("hold", "freeze the goals where they are (no solve)"),
     Command("resume", "continue after pause or hold; after a fault, back through the start-up "
-            "ramp"),
+            "ramp", (_AT,)),
     Command("reboot", "reboot a servo (clears its hardware error; then resume)", (
         Arg("id", "integer", "the servo's Dynamixel id", minimum=0, maximum=252),)),
     Command("torque", "torque off (the daemon faults; resume brings the torque back through the "

@@ -37,6 +37,7 @@ from robotd.daemon.notify import Notifier
 from robotd.daemon.paths import choreography_file, recording_file
 from robotd.daemon.stats import LoopStats
 from robotd.daemon.status import StreamViews, format_status
+from robotd.daemon.timed import Timed, aligned_deadline, due
 from robotd.daemon.worker import Background, ChoreographyLoader, Outcome
 from robotd.errors import UserError
 from robotd.limits import LIMITS
@@ -135,6 +136,7 @@ class _Began:
     overruns: int
     ticks: int
     interrupted: bool = False  # a pause, hold or fault since
+    first_goal: float = math.nan  # the deadline of the tick that wrote its first goals
 
 
 class Daemon:
@@ -186,6 +188,9 @@ class Daemon:
         self.bus_plan: list = []  # BusTiming per bus (`_plan_buses`, at start-up)
         # when the running choreography began; None once its end was reached and logged
         self._began: _Began | None = None
+        self._began_at = math.nan  # the `first_goal` of the choreography running (status)
+        self._timed: Timed | None = None  # a load, pause or resume armed for its `at`
+        self._rephase_to: float | None = None  # the loop puts a tick deadline here (`at`)
         # Files a client names stay inside these (robotd.daemon.paths).
         self.choreography_dir = Path(choreography_dir or self.cfg.files.choreographies)
         self.recording_dir = Path(recording_dir or self.cfg.files.recordings)
@@ -336,7 +341,9 @@ class Daemon:
         self.state = "running"
         if self._started_at is None:
             self._started_at = self.clock.now()
-        self._began = _Began(self._deadline, self.stats.overruns, self.stats.ticks)
+        self._began = _Began(self._deadline, self.stats.overruns, self.stats.ticks,
+                             first_goal=self._deadline + self.period)
+        self._began_at = self._began.first_goal
         if not self._ready_sent:
             self.notifier.ready(self._status_line())
             self._ready_sent = True
@@ -423,7 +430,7 @@ class Daemon:
         while not self._exit:
             clock.wait_until(next_deadline)
             start = clock.now()
-            work_start = time.perf_counter()
+            work_start, cpu_start = time.perf_counter(), time.thread_time()
             self.stats.jitter.add(start - next_deadline)
             self.stats.starts.add(start)
             self.stats.ticks += 1
@@ -437,6 +444,7 @@ class Daemon:
                 self._internal_error = True
                 self.request_stop()
             self.stats.work.add(time.perf_counter() - work_start)
+            self.stats.cpu.add(time.thread_time() - cpu_start)
             next_deadline += self.period
             late = clock.now() - next_deadline
             dt = self.period
@@ -445,6 +453,9 @@ class Daemon:
                 self.stats.overruns += skipped
                 next_deadline += skipped * self.period
                 dt = self._catch_up((1 + skipped) * self.period)
+            if self._rephase_to is not None:  # a timed command: a deadline on its `at`
+                next_deadline = aligned_deadline(next_deadline, self._rephase_to, self.period)
+                self._rephase_to = None
             if self._tick_index % 200 == 0:
                 gc.collect(0)
 
@@ -507,6 +518,8 @@ class Daemon:
             self._log_stop_reasons()
             if self.state not in ("stopping", "stopped"):
                 self._begin_stop()
+        if due(self._deadline, self._timed):
+            dt = self._begin_timed(dt)
         try:
             self._step(now, dt)
         except BusError as exc:
@@ -654,6 +667,7 @@ class Daemon:
             self._taught = []
         self.state = "faulted"
         self._interrupted()
+        self._cancel_timed("the fault")
         self.reason = reason
         self.ramp = None
         if self.cfg.fault.action == "torque_off" and self.bus_open:
@@ -719,6 +733,7 @@ class Daemon:
             self._take_taught_pose()
             self._taught = []
         self.state = "stopping"
+        self._cancel_timed("the stop")
         self._stop_deadline = self.clock.now() + self.cfg.stop.timeout
         if self._rec is not None:  # finished by the writer while the stop ramp runs
             self._record_stop(None, "the daemon stops")
@@ -817,10 +832,12 @@ class Daemon:
             raise UserError("no motion yet (still starting)")
         return self.motion.set_target(track, value, duration).reply()
 
-    def _cmd_load(self, file: str) -> object:
+    def _cmd_load(self, file: str, at: float | None = None) -> object:
         """Read, validate and build beside the loop (the file in a child process, the motion on
         the load thread); the ready motion is swapped in at a tick boundary, and the reply comes
-        then. One load at a time."""
+        then. One load at a time. `at`: the ready motion is armed instead and swapped in on the
+        tick at `at` (robotd.daemon.timed); refused if it is ready only after `at`. Without `at`
+        a load cancels a timed command waiting."""
         if not isinstance(file, str):
             raise UserError(f"load: file must be a string (got {file!r})")
         if self._loading is not None:
@@ -830,6 +847,10 @@ class Daemon:
             raise UserError("no motion yet (still starting)")
         if self.state in ("stopping", "stopped"):
             raise UserError(f"cannot load while {self.state}")
+        if at is not None:
+            self._check_at("load", at)
+        else:
+            self._cancel_timed(f"load {file}")
         cmd = self._cmd
         assert cmd is not None
         m = self.motion
@@ -844,14 +865,14 @@ class Daemon:
 
         def then(outcome: Outcome) -> None:  # the loop, at a tick boundary
             self._loading = None
-            cmd.finish(self._loaded(file, outcome))
+            cmd.finish(self._loaded(file, outcome, at))
 
         if not self.loads.submit(job, then):
             raise UserError("load: busy (try again)")
         self._loading = file
         return PENDING
 
-    def _loaded(self, file: str, outcome: Outcome) -> dict:
+    def _loaded(self, file: str, outcome: Outcome, at: float | None) -> dict:
         exc = outcome.error
         if isinstance(exc, UserError):
             return {"ok": False, "error": " ".join(exc.lines)}
@@ -860,10 +881,85 @@ class Daemon:
             return {"ok": False, "error": f"load: internal error ({type(exc).__name__})"}
         if self.state in ("stopping", "stopped") or self.motion is None:
             return {"ok": False, "error": f"load: not applied (the daemon is {self.state})"}
+        if at is not None:
+            return self._arm_load(file, outcome.value, at)
         self._swap(outcome.value)
         choreo = self.choreography
         log.info("loaded %s (%s, %.3g s)", file, choreo.name, choreo.duration)
         return {"ok": True, "choreography": choreo.name, "duration": choreo.duration}
+
+    def _arm_load(self, file: str, new: Motion, at: float) -> dict:
+        """A timed load's motion is ready: armed for the tick at `at`, if that is still ahead."""
+        if self._deadline >= at:
+            late = 1e3 * (self._deadline - at)
+            return {"ok": False, "error": f"load.at: {file} was ready {late:.0f} ms after its "
+                    "start time; start later (robotctl fleet --start-in)"}
+        if self.state == "faulted":
+            return {"ok": False, "error": f"load.at: not armed: the robot faulted while {file} "
+                    f"loaded ({self.reason})"}
+        if self._timed is not None:
+            return {"ok": False, "error": f"load.at: not armed: a timed {self._timed.what} was "
+                    "armed while it loaded (one at a time)"}
+        self._arm(Timed("load", at, f"load {file}", new))
+        choreo = new.choreography
+        return {"ok": True, "choreography": choreo.name, "duration": choreo.duration, "at": at,
+                "starts_in": round(at - self._deadline, 6)}
+
+    def _check_at(self, name: str, at: float) -> None:
+        """A timed command's `at`: ahead by more than a tick, not too far; one at a time."""
+        now = self._deadline
+        if self._timed is not None:
+            raise UserError(f"{name}.at: a timed {self._timed.what} waits for "
+                            f"{self._timed.at:.6f}; one at a time (pause cancels it)")
+        if at <= now + self.period:
+            raise UserError(f"{name}.at: {at:.6f} is not ahead of the daemon's clock "
+                            f"({now:.6f}) by more than a tick ({1e3 * self.period:g} ms)")
+        if at > now + LIMITS.timed_ahead_seconds:
+            raise UserError(f"{name}.at: {at - now:.6g} s ahead of the daemon's clock; at most "
+                            f"{LIMITS.timed_ahead_seconds:g} s (limits.timed_ahead_seconds)")
+
+    def _arm(self, timed: Timed) -> None:
+        self._timed = timed
+        self._rephase_to = timed.at  # the loop puts a tick's deadline on it
+        log.info("%s armed for %.6f on the daemon's clock (in %.3f s)", timed.what, timed.at,
+                 timed.at - self._deadline)
+
+    def _arm_command(self, name: str, at: float, states: tuple[str, ...]) -> dict:
+        """A timed pause or resume: checked now (the state it needs), applied at `at`."""
+        self._check_at(name, at)
+        if self.state not in states:
+            raise UserError(f"{name}.at: only while {' or '.join(states)} (now {self.state})")
+        self._arm(Timed(name, at, name))
+        return {"ok": True, "state": self.state, "at": at,
+                "starts_in": round(at - self._deadline, 6)}
+
+    def _cancel_timed(self, by: str) -> str | None:
+        """A timed command waiting is cancelled by `by` (logged): what it was, or None."""
+        timed = self._timed
+        if timed is None:
+            return None
+        self._timed = None
+        log.info("%s armed for %.6f cancelled by %s", timed.what, timed.at, by)
+        return timed.what
+
+    def _begin_timed(self, dt: float) -> float:
+        """The tick at a timed command's `at`: apply it; the step this tick makes (a load's
+        new motion starts at `at`: after an overrun past it, it steps the time since)."""
+        timed = self._timed
+        assert timed is not None
+        self._timed = None
+        late = self._deadline - timed.at
+        behind = f" ({1e3 * late:.1f} ms late: the loop overran)" if late > 1e-6 else ""
+        if timed.name == "load":
+            self._swap(timed.motion)
+            log.info("began %s at its start time%s", timed.what, behind)
+            return min(self.period + max(0.0, late), LIMITS.catch_up_seconds)
+        try:
+            getattr(self, f"_cmd_{timed.name}")()
+            log.info("began %s at its start time%s", timed.what, behind)
+        except UserError as exc:
+            log.warning("%s at %.6f not applied: %s", timed.what, timed.at, " ".join(exc.lines))
+        return dt
 
     def _swap(self, new: Motion) -> None:
         """The new motion takes over from the current state (bounded work: `Motion.rebase`)."""
@@ -879,7 +975,8 @@ class Daemon:
         self._rec_q, self._rec_v = new.q.copy(), new.v.copy()
         # swapped in before this tick's step: as if it began a tick ago
         self._began = _Began(self._deadline - self.period, self.stats.overruns,
-                             self.stats.ticks - 1, new.paused)
+                             self.stats.ticks - 1, new.paused, first_goal=self._deadline)
+        self._began_at = self._deadline
 
     def _interrupted(self) -> None:
         """A pause, hold, teach or fault: the choreography's end line says its clock time
@@ -887,16 +984,23 @@ class Daemon:
         if self._began is not None:
             self._began.interrupted = True
 
-    def _cmd_pause(self) -> dict:
+    def _cmd_pause(self, at: float | None = None) -> dict:
+        if at is not None:
+            return self._arm_command("pause", at, ("running",))
+        cancelled = self._cancel_timed("pause")
+        said = {"cancelled": cancelled} if cancelled else {}
         if self.state != "running":
+            if cancelled:  # what a fleet sends to call off a start: nothing else to do
+                return {"ok": True, "state": self.state, **said}
             raise UserError(f"cannot pause while {self.state}")
         assert self.motion is not None
         self.motion.pause()
         self.state = "paused"
         self._interrupted()
-        return {"ok": True, "state": self.state}
+        return {"ok": True, "state": self.state, **said}
 
     def _cmd_hold(self) -> dict:
+        self._cancel_timed("hold")
         if self.state == "teaching":
             self._end_teach("hold")
         if self.state not in ("running", "paused"):
@@ -905,7 +1009,10 @@ class Daemon:
         self._interrupted()
         return {"ok": True, "state": self.state}
 
-    def _cmd_resume(self) -> dict:
+    def _cmd_resume(self, at: float | None = None) -> dict:
+        if at is not None:
+            return self._arm_command("resume", at, ("paused", "holding"))
+        self._cancel_timed("resume")
         if self.state == "teaching":
             self._end_teach("resume")
         if self.state in ("paused", "holding"):
@@ -947,6 +1054,7 @@ class Daemon:
         if self.state not in ("running", "paused", "holding"):
             raise UserError(f"cannot teach while {self.state} (only running, paused or holding)")
         assert self.motion is not None and joints
+        self._cancel_timed("teach")
         freed = self._teach_joints(joints)
         if self.state == "running":
             self.motion.pause()
@@ -1035,7 +1143,7 @@ class Daemon:
         if on:
             raise UserError("torque on goes through the start-up ramp: use resume")
         if self.state != "faulted":
-            self._fault("torque off requested")
+            self._fault("torque off requested")  # cancels a timed command too
         self.bus.torque(False)
         self.torque_on = False
         return {"ok": True, "torque": False}
@@ -1219,6 +1327,10 @@ class Daemon:
                     "recording": None if rec is None else rec.name,
                     "recorded_ticks": None if rec is None else rec.recorder.ticks,
                     "loading": self._loading,
+                    # the deadline of the tick that wrote the running choreography's first goals
+                    "began_at": self._began_at if math.isfinite(self._began_at) else None,
+                    "timed": None if self._timed is None else self._timed.what,
+                    "timed_at": None if self._timed is None else self._timed.at,
                     "choreography": self.choreography.name, "solver": self.params.solver,
                     # the base's pose [x y z qx qy qz qw] and the planned joint velocities
                     # (`joints` order), for the network's tf and joint_states

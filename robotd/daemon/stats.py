@@ -33,7 +33,10 @@ class LoopStats:
         self.period = period
         self.jitter = Ring()  # s, tick start − deadline
         self.solver = Ring()  # s per solve
-        self.work = Ring()  # s of work per tick (collect … request)
+        self.work = Ring()  # s of work per tick (collect … request), wall clock
+        # s of the loop thread's CPU per tick (time.thread_time): the work itself, without the
+        # waits on the bus (the half-duplex line, the other side's scheduling) or preemption
+        self.cpu = Ring()
         self.write = Ring()  # s in the Sync Write of the goals
         self.collect = Ring()  # s collecting the answer to last tick's read (waiting included)
         self.request = Ring()  # s sending the next read request
@@ -60,6 +63,7 @@ class LoopStats:
         j50, j99 = self.jitter.percentiles(50, 99)
         s50, s99 = self.solver.percentiles(50, 99)
         w50, w99 = self.work.percentiles(50, 99)
+        c50, c99 = self.cpu.percentiles(50, 99)
         jit = self.jitter.values()
         ms = lambda x: None if x is None else round(1e3 * x, 4)  # noqa: E731
         rate = self.rate()
@@ -71,6 +75,7 @@ class LoopStats:
                 "lost_ms": round(1e3 * self.lost_seconds, 1),
                 "solver_p50_ms": ms(s50), "solver_p99_ms": ms(s99),
                 "tick_work_p50_ms": ms(w50), "tick_work_p99_ms": ms(w99),
+                "tick_cpu_p50_ms": ms(c50), "tick_cpu_p99_ms": ms(c99),
                 **{f"{name}_{q}_ms": ms(x) for name in ("write", "collect", "request")
                    for q, x in zip(("p50", "p99"), getattr(self, name).percentiles(50, 99),
                                    strict=True)}}

@@ -123,19 +123,6 @@ class StreamView(NamedTuple):
     tracks: tuple[TrackView, ...]
 
 
-def _kind(track: object) -> str:
-    name = type(track).__name__
-    if name == "FramePoseTrack":
-        return "pose"
-    if name == "FrameOrientationTrack":
-        return "orientation" if getattr(track, "full", True) else "orientation_axes"
-    if name == "FramePositionTrack":
-        return "position"
-    if name == "ComTrack":
-        return "com_xy" if getattr(track, "dim", 3) == 2 else "com"
-    return "posture"
-
-
 def _origin(track: object, kind: str) -> tuple[float, ...] | None:
     import numpy as np
     import pinocchio as pin
@@ -175,7 +162,7 @@ class StreamViews:
         if m is not self._motion or versions != self._versions:
             self._tracks = []
             for tr in m.tracks:  # type: ignore[attr-defined]
-                kind = _kind(tr)
+                kind = tr.kind
                 self._tracks.append((tr, TrackView(
                     tr.name, kind, int(getattr(tr, "frame_id", -1)), (), _origin(tr, kind),
                     bool(getattr(tr, "balance", False)))))

@@ -6,8 +6,10 @@ over zenoh, together.
 carry one start time for all, taken from this session's zenoh clock (a hybrid logical clock:
 never behind a time it has seen from a peer) D after now; each daemon turns it into its own
 clock (robotd.network.node: `start` → `at`) and the loop begins the command at that instant.
-Nothing is sent unless every robot answers first; when some robot refuses a timed load, the
-ones that took it are paused at the same start time, so that none dances alone. `stop` shuts
+Each daemon's loop puts one of its ticks on that instant (robotd.daemon.timed), so every
+robot writes its first goals of the command together. Nothing is sent unless every robot
+answers first; when some robot refuses a timed load, the ones that took it are sent a pause,
+which cancels it there, so that none dances alone. `stop` shuts
 every robot down as SIGTERM does. Each robot's safety stays its own: a fault holds that one
 (its status, published on robotd/status, says why).
 
@@ -212,8 +214,9 @@ def run(args: argparse.Namespace) -> int:
         outcomes = _ask(session, {n: (by_name[n], req) for n, req in requests.items()}, wait)
         refused = [o for o in outcomes if not (o.reply or {}).get("ok")]
         if refused and start is not None and args.action == "load":
+            # a pause now cancels the timed load where it was taken: nobody starts alone
             took = [o.robot for o in outcomes if o not in refused]
-            _ask(session, {r.name: (r, {"cmd": "pause", "start": start}) for r in took}, wait)
+            _ask(session, {r.name: (r, {"cmd": "pause"}) for r in took}, wait)
     finally:
         session.close()
     for o in outcomes:

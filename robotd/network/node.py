@@ -271,10 +271,9 @@ class Network:
     def _refresh_tracks(self, motion: Any) -> None:
         """The current choreography's tracks (their kinds and sizes), and, in ros2 mode, a
         subscription token per track and message type."""
-        from robotd.daemon.status import _kind
 
         kinds = {} if motion is None else {
-            t.name: (_kind(t), int(t.trajectory.dim)) for t in motion.tracks}
+            t.name: (t.kind, int(t.trajectory.dim)) for t in motion.tracks}
         self._tracks = _TrackKinds(motion, kinds)
         if not self.ros2 or self.net.security.commands == "none" or self.session is None:
             return
@@ -397,8 +396,13 @@ class Network:
         if isinstance(start, bool) or not isinstance(start, int) or not 0 <= start < 2 ** 63:
             raise commands.RequestError(f"{name}.start: a zenoh time in ns since the epoch (an "
                                         f"integer; got {commands.show(start)})")
+        clock = self.daemon.clock
+        before = clock.now()  # the zenoh time is read between two clock readings: their middle
         now = self.session.new_timestamp().get_time_as_ntp64().as_nanos()
-        request["at"] = keys.clock_time_of(start, now, self.daemon.clock.now())
+        after = clock.now()
+        request["at"] = keys.clock_time_of(start, now, (before + after) / 2)
+        log.info("%s at a fleet's start time: %.6f on the daemon's clock, %.3f s ahead", name,
+                 request["at"], request["at"] - after)
         return request
 
     def _done(self, ident: int) -> Callable[[dict], None]:

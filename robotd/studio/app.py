@@ -27,6 +27,7 @@ from robotd.errors import UserError
 from robotd.limits import LIMITS
 from robotd.model.robot import Robot
 from robotd.studio import keyframes
+from robotd.studio.attach import Attached
 from robotd.studio.figure import figure_of
 from robotd.studio.live import Handle, LiveSolver, View
 from robotd.studio.playback import Playback
@@ -50,7 +51,8 @@ class Source(Protocol):
 
 class Studio:
     """The studio on `host:port` for `robot`, drawing `source` (and `playback`, if any).
-    `spec` is the choreography being authored (standalone only)."""
+    `spec` is the choreography being authored: keyframes captured from the targets (the
+    studio's own solver, or the daemon's), or, attached, from a pose taught by hand."""
 
     def __init__(self, robot: Robot, source: Source, *, host: str = "127.0.0.1",
                  port: int = 8080, spec: ChoreographySpec | None = None,
@@ -139,6 +141,16 @@ class Studio:
                 self.save_path = gui.add_text("file", save_to or "studio.yaml")
                 save = gui.add_button("save choreography YAML")
                 save.on_click(lambda _: self._save())
+            if isinstance(self.source, Attached):
+                with gui.add_folder("Teach by hand"):
+                    self.teach_joints = gui.add_text("joints to free", "",
+                                                     hint="comma-separated, e.g. r_sho_pitch")
+                    free = gui.add_button("free them (torque off)")
+                    free.on_click(lambda _: self._teach())
+                    pose = gui.add_button("capture the present pose")
+                    pose.on_click(lambda _: self._capture_pose())
+                    end = gui.add_button("end teaching (torque on, paused there)")
+                    end.on_click(lambda _: self._end_teach())
         self.msg = gui.add_markdown("")
 
     def _say(self, line: str) -> None:
@@ -190,12 +202,63 @@ class Studio:
             self.kf_time.value = float(self.spec.tracks[key[0]].keyframes[key[1]][0])
 
     def capture(self, t: float) -> list[str]:
-        """Keyframes at `t` of every authored track at its live target (the panel's button)."""
-        if not isinstance(self.source, LiveSolver) or self.spec is None:
-            raise UserError("capture: only in the standalone studio (with a choreography)")
-        self.spec, names = keyframes.capture(self.spec, self.source.motion, t)
+        """Keyframes at `t` of every authored track at its live target (the panel's button):
+        the studio's own motion's, or attached, the daemon's targets in its stream."""
+        if self.spec is None:
+            raise UserError("capture: no choreography is being authored")
+        if isinstance(self.source, LiveSolver):
+            self.spec, names = keyframes.capture(self.spec, self.source.motion, t)
+        else:
+            view = self._live_view()
+            values = {tg.name: np.array(tg.value, dtype=float) for tg in view.targets}
+            self.spec, names = keyframes.capture_values(self.spec, values, t)
         self._kf_refresh()
         return names
+
+    def capture_pose(self, t: float) -> list[str]:
+        """Keyframes at `t` of every authored track holding the servos' present pose (teach by
+        hand, attached): the tracks' values at the present angles (on the planned base)."""
+        if self.spec is None:
+            raise UserError("capture: no choreography is being authored")
+        present = self._live_view().present
+        if present is None:
+            raise UserError("capture: the daemon sent no present angles yet (attach to a "
+                            "daemon: robotd studio --attach SOCKET)")
+        self.spec, names = keyframes.capture_pose(self.spec, self.robot, present, t)
+        self._kf_refresh()
+        return names
+
+    def _live_view(self) -> View:
+        view = self.source.view()
+        if view is None:
+            raise UserError("capture: no state yet")
+        return view
+
+    def _capture_pose(self) -> None:
+        with self._said():
+            t = float(self.cap_t.value)
+            names = self.capture_pose(t)
+            self.cap_t.value = round(t + 1.0, 3)
+            self._say(f"captured the present pose into {', '.join(names) or 'no track'} at "
+                      f"t = {t:g} s")
+
+    def teach(self, joints: Sequence[str]) -> dict:
+        """Attached: torque off on `joints` (the daemon's `teach`): its reply."""
+        return self.source.teach(joints).result(timeout=LIMITS.reply_seconds + 5.0)
+
+    def _teach(self) -> None:
+        names = [n.strip() for n in self.teach_joints.value.split(",") if n.strip()]
+        with self._said():
+            if not names:
+                raise UserError("teach: name the joints to free (e.g. r_sho_pitch)")
+            reply = self.teach(names)
+            self._say(f"torque off: {', '.join(reply.get('joints', names))}; pose them, then "
+                      "capture")
+
+    def _end_teach(self) -> None:
+        with self._said():
+            self.source.end_teach().result(timeout=LIMITS.reply_seconds + 5.0)
+            self._say("teaching ended: torque on, paused at the taught pose")
 
     def _capture(self) -> None:
         with self._said():

@@ -15,7 +15,7 @@ import json
 import socket
 import threading
 from collections.abc import Sequence
-from concurrent.futures import Future
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 import pinocchio as pin
@@ -23,8 +23,8 @@ import pinocchio as pin
 from robotd.errors import UserError
 from robotd.limits import LIMITS
 from robotd.model.robot import Robot, load_robot
-from robotd.robotctl import connect
-from robotd.studio.live import Handle, PendingTarget, Target, View, queue_target
+from robotd.robotctl import connect, request
+from robotd.studio.live import DRAGGABLE, Handle, PendingTarget, Target, View, queue_target
 
 CONNECT_SECONDS = 10.0  # s: the daemon answers the subscribe within this
 REPLY_SECONDS = LIMITS.reply_seconds + 5.0  # s: a target's reply
@@ -42,7 +42,7 @@ def handles_of(tracks: list[dict]) -> list[Handle]:
     out = []
     for tv in tracks:
         kind = tv["kind"]
-        if kind not in ("position", "orientation", "pose", "com", "com_xy"):
+        if kind not in DRAGGABLE:
             continue
         origin = tv.get("origin")
         origin_p = origin_r = None
@@ -109,6 +109,7 @@ class Attached:
         self._lock = threading.Lock()
         self._pending: dict[str, PendingTarget] = {}
         self._wake = threading.Event()
+        self._commands = ThreadPoolExecutor(1, thread_name_prefix="studio-command")
         self.sock.settimeout(None)
         self._reader = threading.Thread(target=self._read, name="studio-attach", daemon=True)
         self._reader.start()
@@ -129,8 +130,30 @@ class Attached:
         self._wake.set()
         return fut
 
+    def command(self, name: str, **args: object) -> Future:
+        """One control-socket command (teach, …), sent beside the drags: its reply, or a
+        UserError with the daemon's one line."""
+        def ask() -> dict:
+            try:
+                reply = request(self.path, {"cmd": name, **args}, REPLY_SECONDS)
+            except (OSError, ValueError) as exc:
+                raise UserError(f"{name}: the daemon did not answer ({exc})") from None
+            if not reply.get("ok"):
+                raise UserError(str(reply.get("error")))
+            return reply
+        return self._commands.submit(ask)
+
+    def teach(self, joints: Sequence[str]) -> Future:
+        """Torque off on `joints` (and every joint they carry): a person poses them."""
+        return self.command("teach", joints=list(joints))
+
+    def end_teach(self) -> Future:
+        """Torque back on where the taught joints were left (paused there)."""
+        return self.command("teach", end=True)
+
     def stop(self) -> None:
         self._stop.set()
+        self._commands.shutdown(wait=False, cancel_futures=True)
         self._wake.set()
         with contextlib.suppress(OSError):
             self.sock.shutdown(socket.SHUT_RDWR)

@@ -157,22 +157,56 @@ def capture(spec: ChoreographySpec, motion: Motion, t: float) -> tuple[Choreogra
     """A copy of `spec` with a keyframe at time `t` on every track of the spec, holding the
     live motion's target of that track now (a keyframe already at `t` is replaced); the names of
     the tracks captured."""
+    values = {}
+    for name in spec.tracks:
+        try:
+            tr = motion.track(name)
+        except StopIteration:
+            continue
+        if isinstance(tr, PostureTrack) and spec.tracks[name].kind != "posture":
+            continue
+        values[name] = np.array(tr.trajectory.sample(motion.t).value, dtype=float)
+    return capture_values(spec, values, t)
+
+
+def capture_values(spec: ChoreographySpec, values: dict[str, np.ndarray], t: float
+                   ) -> tuple[ChoreographySpec, list[str]]:
+    """A copy of `spec` with a keyframe at time `t` on every track of the spec that `values`
+    (track → target in trajectory coordinates, what `target` takes) has (a keyframe already at
+    `t` is replaced); the names of the tracks captured."""
     if not t >= 0.0:  # (NaN too)
         raise UserError(f"capture: t = {t:g} s; allowed: t ≥ 0 s")
     t = round(float(t), _TIME_DIGITS)
     out = copy.deepcopy(spec)
     names = []
     for name, ts in out.tracks.items():
-        try:
-            tr = motion.track(name)
-        except StopIteration:
-            continue
-        value = np.array(tr.trajectory.sample(motion.t).value, dtype=float)
-        if isinstance(tr, PostureTrack) and ts.kind != "posture":
-            continue
-        _insert(ts, t, file_value(ts, value))
-        names.append(name)
+        if name in values:
+            _insert(ts, t, file_value(ts, values[name]))
+            names.append(name)
     return out, names
+
+
+def pose_values(spec: ChoreographySpec, robot: Robot, q: np.ndarray) -> dict[str, np.ndarray]:
+    """Each track's target that holds configuration `q` (a taught pose): the tracks' own values
+    at `q` (forward kinematics of the tracked frames, the CoM, the joints), relative values as
+    offsets from where `robotd generate` binds them (the choreography's start pose)."""
+    from robotd.solver import SolverParams
+
+    choreography = build(spec, robot)
+    motion = Motion(robot, choreography, SolverParams.from_robot(robot, None))  # bound at start
+    q = np.asarray(q, dtype=float)
+    if q.shape != (robot.model.nq,) or not np.all(np.isfinite(q)):
+        raise UserError(f"capture: a pose of {robot.model.nq} finite numbers (got {q.shape})")
+    kin = motion.ws.kin.update(q, np.zeros(robot.model.nv))
+    return {tr.name: tr.value_now(kin) for tr in motion.tracks if tr.name in spec.tracks and
+            (spec.tracks[tr.name].kind == "posture" or not isinstance(tr, PostureTrack))}
+
+
+def capture_pose(spec: ChoreographySpec, robot: Robot, q: np.ndarray, t: float
+                 ) -> tuple[ChoreographySpec, list[str]]:
+    """A copy of `spec` with a keyframe at `t` on every track, holding the pose `q` (teach by
+    hand: the servos' present angles); the names of the tracks captured."""
+    return capture_values(spec, pose_values(spec, robot, q), t)
 
 
 def keyframe_list(spec: ChoreographySpec) -> list[tuple[str, int, float]]:
@@ -216,5 +250,5 @@ def delete_keyframe(spec: ChoreographySpec, track: str, index: int) -> Choreogra
     return out
 
 
-__all__ = ["capture", "default_spec", "delete_keyframe", "keyframe_list",
-           "move_keyframe", "read_spec", "save", "to_yaml"]
+__all__ = ["capture", "capture_pose", "capture_values", "default_spec", "delete_keyframe",
+           "keyframe_list", "move_keyframe", "pose_values", "read_spec", "save", "to_yaml"]

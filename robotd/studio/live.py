@@ -27,11 +27,7 @@ from robotd.motion import Motion, TargetChange
 from robotd.solver import SolverParams, Workspace
 from robotd.solver.torques import ContactSplit, generalized_forces
 from robotd.solver.tracks import (
-    ComTrack,
-    FrameOrientationTrack,
     FramePoseTrack,
-    FramePositionTrack,
-    Track,
 )
 
 LATE_SECONDS = 0.25  # behind the wall clock by more than this: the lost time is dropped
@@ -88,25 +84,16 @@ class Handle:
         return out
 
 
-def kind_of(track: Track) -> str | None:
-    """The gizmo kind of a track (None: a posture, or a track the studio cannot drag)."""
-    if isinstance(track, FramePoseTrack):
-        return "pose"
-    if isinstance(track, FrameOrientationTrack):
-        return "orientation" if getattr(track, "full", True) else None
-    if isinstance(track, FramePositionTrack):
-        return "position"
-    if isinstance(track, ComTrack):
-        return "com_xy" if track.dim == 2 else "com"
-    return None
+# the kinds of track a gizmo drags (a posture, or some axes of an orientation, have none)
+DRAGGABLE = ("position", "orientation", "pose", "com", "com_xy")
 
 
 def handles(motion: Motion) -> list[Handle]:
     """A Handle per draggable track of a motion (after it was built: origins bound)."""
     out = []
     for tr in motion.tracks:
-        kind = kind_of(tr)
-        if kind is None:
+        kind = tr.kind
+        if kind not in DRAGGABLE:
             continue
         origin_p = origin_r = None
         if tr.relative:

@@ -60,10 +60,19 @@ def open_studio(a: StudioArgs):  # noqa: ANN201 - returns a Studio (viser import
 
         source = Attached(a.attach, a.config)
         robot = source.robot
-        if a.recordings:
-            raise UserError("--recording: not with --attach (open recordings in a standalone "
-                            "studio)")
-        return Studio(robot, source, host=a.host, port=a.port)
+        try:
+            if a.recordings:
+                raise UserError("--recording: not with --attach (open recordings in a "
+                                "standalone studio)")
+            # keyframes authored here (from the daemon's targets or a pose taught by hand):
+            # CHOREO's, or a position track on every frame that is not a contact's
+            spec = keyframes.read_spec(a.choreography) if a.choreography is not None else \
+                keyframes.default_spec(robot, "taught")
+            return Studio(robot, source, host=a.host, port=a.port, spec=spec,
+                          save_to=a.save or f"{spec.name or 'taught'}_studio.yaml")
+        except BaseException:
+            source.stop()
+            raise
     if a.config is None:
         raise UserError("robotd studio: give a robot CONFIG (or --attach SOCKET)")
     robot = load_robot(a.config)

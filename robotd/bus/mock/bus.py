@@ -58,6 +58,9 @@ class Faults:
     # id → (s, count): that servo's ping replies come this late, the first `count` (0: all)
     late_ping: dict[int, tuple[float, int]] = field(default_factory=dict)
     short_reads: float = 0.0  # share of replies cut short (a random tail lost) before torque-on
+    # id → ticks: once its torque was on, whenever it is off a person moves that servo there
+    # (teach by hand)
+    hand: dict[int, float] = field(default_factory=dict)
 
     def is_silent(self, dxl_id: int, t: float, torque_at: float | None = None) -> bool:
         return any(w.covers(t, torque_at) for w in self.silent.get(dxl_id, []))
@@ -115,6 +118,9 @@ class MockBus:
         self.bytes_out = 0
         self.torque_at: float | None = None  # s since the start when a torque first came on
         self.pings: dict[int, int] = {}  # id → pings answered (for `Faults.late_ping`)
+        for dxl_id, ticks in self.faults.hand.items():
+            if dxl_id in self.servos:
+                self.servos[dxl_id].hand_to = float(ticks)
 
     @classmethod
     def from_table(cls, servos: dict[int, ServoModel], baudrate: int = 1_000_000, **kw) -> MockBus:

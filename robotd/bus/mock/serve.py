@@ -116,6 +116,12 @@ def faults_from_args(args, robot: Robot) -> dict[str, Faults]:
                             f"DELAY_MS ≥ 0, COUNT ≥ 0 (got {text!r})")
         faults[bus].late_ping[int(parts[0])] = (parts[1] / 1e3,
                                                 int(parts[2]) if len(parts) == 3 else 1)
+    for text in args.hand:
+        bus, rest = target.servo(text, "--hand", "ID:TICKS")
+        parts = parse_window(rest, "--hand")
+        if len(parts) != 2:
+            raise UserError(f"--hand: expected ID:TICKS with a configured id (got {text!r})")
+        faults[bus].hand[int(parts[0])] = parts[1]
     if not 0 <= args.corrupt < 1:
         raise UserError(f"--corrupt: out of range (got {args.corrupt}, expected 0 ≤ f < 1)")
     if not 0 <= extra["short_reads"] < 1:

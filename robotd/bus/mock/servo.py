@@ -12,6 +12,7 @@ RESULT_FAIL, INSTRUCTION_ERROR, CRC_ERROR, DATA_RANGE, DATA_LENGTH, DATA_LIMIT, 
 ALERT = 0x80
 OVERLOAD_BIT = 5
 FIRMWARE = 46
+HAND_SPEED = 1.0  # rad/s: how fast a person moves a limp joint (`VirtualServo.hand_to`)
 
 # Protocol 1.0 status error bits.
 P1_ANGLE_LIMIT, P1_RANGE, P1_CHECKSUM, P1_OVERLOAD, P1_INSTRUCTION = 0x02, 0x08, 0x10, 0x20, 0x40
@@ -35,6 +36,10 @@ class VirtualServo:
     watchdog_deadline: float | None = None
     p1_error: int = 0  # Protocol 1.0 has no error register: the status error bits
     move_from: float = 0.0  # ticks: where the shaft was when the goal last changed
+    # A person's hand (`Faults.hand`, teach by hand): while the torque is off, after it was on
+    # once, the shaft is moved to these ticks at HAND_SPEED.
+    hand_to: float | None = None
+    was_on: bool = False  # the torque came on at least once
 
     def __post_init__(self) -> None:
         m = self.model
@@ -110,7 +115,13 @@ class VirtualServo:
         if dt <= 0:
             return
         if not self.torque:
-            if self.velocity:
+            if self.hand_to is not None and self.was_on and self.position != self.hand_to:
+                step = HAND_SPEED * self.model.ticks_per_rad * dt
+                moved = max(-step, min(step, self.hand_to - self.position))
+                self.position += moved
+                self.velocity = moved / dt
+                self.sync_present()
+            elif self.velocity:
                 self.velocity = 0.0
                 self.sync_present()
             return
@@ -183,6 +194,7 @@ class VirtualServo:
             changes.append((name, value))
             if name == "torque_enable" and value:
                 self.last_update = now
+                self.was_on = True
             if name == "goal_position":
                 self.move_from = self.position
             if name == "bus_watchdog":

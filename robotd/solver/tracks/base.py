@@ -29,6 +29,9 @@ class Track(ABC):
     """A choreography track. `relative` targets are offsets from the value at `bind` time."""
 
     dim: int
+    # What it tracks, as the status, the stream and the studio name it: position, orientation,
+    # orientation_axes (some axes only), pose, com, com_xy, posture, contact.
+    kind: str
     max_error: float = 0.05  # m (rad for orientations, per joint for postures); see clip_error
     # A balance track robotd adds (CoM held, base level, posture): in a fallback of the solver
     # the choreography's tracks give way first and these only last (`RowStack.yielding`).

@@ -15,6 +15,7 @@ class ComTrack(Track):
     def __init__(self, name: str, trajectory: Trajectory | None = None, *,
                  horizontal: bool = False, **kw):
         self.dim = 2 if horizontal else 3
+        self.kind = "com_xy" if horizontal else "com"
         super().__init__(name, trajectory, **kw)
 
     def compute_value(self, kin: Kinematics) -> np.ndarray:

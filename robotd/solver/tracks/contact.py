@@ -17,6 +17,7 @@ class ContactTrack(FrameTrack):
     """Strict (high-priority) row: 6D acceleration = feedback toward the fixed pose."""
 
     dim = 6
+    kind = "contact"
     max_error = 0.01  # m and rad: a drifted foot is pulled back gently
     report_rows = (0, 3)  # the drift of the sole frame's position
 

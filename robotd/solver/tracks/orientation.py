@@ -31,6 +31,7 @@ class FrameOrientationTrack(FrameTrack):
         super().__init__(name, frame_id, trajectory, **kw)
         self.axes = np.asarray(axes, dtype=int)
         self.full = len(self.axes) == 3
+        self.kind = "orientation" if self.full else "orientation_axes"
         if not self.full:
             self.rows = 3 + self.axes
 

@@ -15,6 +15,7 @@ class FramePoseTrack(FrameTrack):
     """Targets are 6-vectors [x, y, z, φx, φy, φz] (position; rotation vector, see orientation)."""
 
     dim = 6
+    kind = "pose"
 
     def __init__(self, name: str, frame_id: int, trajectory: Trajectory | None = None, **kw):
         self.position = FramePositionTrack(name, frame_id)

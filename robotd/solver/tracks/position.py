@@ -11,6 +11,7 @@ from robotd.solver.trajectory import Sample
 
 class FramePositionTrack(FrameTrack):
     dim = 3
+    kind = "position"
     rows = slice(0, 3)
 
     def compute_value(self, kin: Kinematics) -> np.ndarray:

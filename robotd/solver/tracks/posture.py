@@ -14,6 +14,8 @@ from robotd.solver.trajectory import Sample, Trajectory
 class PostureTrack(Track):
     """Targets: one angle per listed joint (absolute, or offsets when `relative`)."""
 
+    kind = "posture"
+
     def __init__(self, name: str, idx_q: Sequence[int], idx_v: Sequence[int], nv: int,
                  trajectory: Trajectory | None = None, **kw):
         self.idx_q = np.asarray(idx_q, dtype=int)
