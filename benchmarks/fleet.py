@@ -8,8 +8,10 @@ far apart the two robots' first goals of each run were written.
 
 Prints one JSON line: {"runs", "rate_hz", "start_in_s", "first_goal_apart_ms": {"p50", "p99",
 "max"}, "within_2ms": n of runs, "began_apart_ms": {…} (the two daemons' tick deadlines),
-"write_after_tick_ms": {…} (deadline → write on the wire, both robots), "refused": n}.
-Usage: fleet.py [--runs 10] [--start-in 3] [--solver native|python]
+"write_after_tick_ms": {…} (deadline → write on the wire, both robots),
+"later_writes_after_their_tick_ms": {…} (the same for the ticks of the next half second),
+"refused": n}.
+Usage: fleet.py [--runs 10] [--start-in 3] [--solver native|python] [--nice -10]
 """
 
 from __future__ import annotations
@@ -76,6 +78,9 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--start-in", type=float, default=3.0,
                     help="seconds from the fleet command to the start (3)")
     ap.add_argument("--solver", choices=["native", "python"], default=None)
+    ap.add_argument("--nice", type=int, default=0,
+                    help="the daemons' and mocks' niceness (-10: as systemd/robotd.service "
+                         "runs the daemon; needs root)")
     args = ap.parse_args(argv)
     solver = args.solver or ("native" if loop_bench.native_available() else "python")
     tmp = Path(tempfile.mkdtemp())
@@ -89,7 +94,8 @@ def main(argv: list[str] | None = None) -> dict:
             config = d / "op3.yaml"
             config.write_text(config_text(solver, name, endpoint, d))
             mock, daemon, err = loop_bench.start(config, d, CHOREOGRAPHIES / "op3_reach.yaml",
-                                                 RATE, "--trace", str(d / "trace.jsonl"))
+                                                 RATE, "--trace", str(d / "trace.jsonl"),
+                                                 nice=args.nice)
             procs.append((mock, daemon, err))
             robots[name] = {"dir": d, "endpoint": endpoint, "sock": str(d / "robotd.sock"),
                             "daemon": daemon, "began": []}
@@ -133,6 +139,8 @@ def main(argv: list[str] | None = None) -> dict:
                 loop_bench.stop(mock, daemon, err)
     firsts: dict[str, list[float]] = {}
     after: list[float] = []
+    steady: list[float] = []  # the same for the ticks after it (the half second that follows)
+    period = 1.0 / RATE
     for name, r in robots.items():
         writes = goal_writes(r["dir"] / "trace.jsonl")
         firsts[name] = []
@@ -140,14 +148,17 @@ def main(argv: list[str] | None = None) -> dict:
             first = next(t for t in writes if t >= began - 1e-4)  # the tick at began_at
             firsts[name].append(first)
             after.append(first - began)
+            steady += [(t - began) % period for t in writes if first < t < began + 0.5]
     shutil.rmtree(tmp, ignore_errors=True)
     apart = [abs(x - y) for x, y in zip(firsts["a"], firsts["b"], strict=True)]
     began_apart = [abs(x - y) for x, y in zip(robots["a"]["began"], robots["b"]["began"],
                                               strict=True)]
     return {"runs": args.runs, "solver": solver, "rate_hz": RATE, "start_in_s": args.start_in,
+            "nice": args.nice,
             "first_goal_apart_ms": summary(apart),
             "within_2ms": sum(x <= 2e-3 for x in apart),
             "began_apart_ms": summary(began_apart), "write_after_tick_ms": summary(after),
+            "later_writes_after_their_tick_ms": summary(steady),
             "refused": refused}
 
 

@@ -75,18 +75,23 @@ def robot_file(solver: str, read_every: int = 1, baudrate: int | None = None) ->
 
 
 def start(config: Path, tmp: Path, choreography: Path, rate: float,
-          *mock_args: str) -> tuple[subprocess.Popen, subprocess.Popen, IO[str]]:
+          *mock_args: str, nice: int = 0) -> tuple[subprocess.Popen, subprocess.Popen, IO[str]]:
     """`robotd mockbus` for `config` (with `mock_args`) and `robotd run` on its pty at `rate`,
     its socket tmp/robotd.sock and its stderr tmp/robotd.err (`last_error`): (mock, daemon,
-    that file)."""
+    that file). `nice`: both processes' niceness (systemd/robotd.service: Nice=-10; below 0
+    needs root)."""
+    def niced() -> None:
+        if nice:
+            os.nice(nice)
+
     mock = subprocess.Popen([sys.executable, "-m", "robotd", "mockbus", "--config", str(config),
-                             *mock_args], stdout=subprocess.PIPE, text=True)
+                             *mock_args], stdout=subprocess.PIPE, text=True, preexec_fn=niced)
     pty = mock.stdout.readline().strip()
     err = (tmp / "robotd.err").open("w")
     daemon = subprocess.Popen([sys.executable, "-m", "robotd", "run", "--config", str(config),
                                "--port", pty, "--socket", str(tmp / "robotd.sock"),
                                "--choreography", str(choreography), "--rate", str(rate)],
-                              stdout=subprocess.DEVNULL, stderr=err)
+                              stdout=subprocess.DEVNULL, stderr=err, preexec_fn=niced)
     return mock, daemon, err
 
 

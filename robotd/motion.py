@@ -290,6 +290,14 @@ class Motion:
                 raise UserError(f"target: {name}[{k}] = {to[k]:.4g} rad; allowed: within "
                                 f"±{angle:.4g} rad")
 
+    def warm(self) -> None:
+        """Do beside the loop what this motion's first tick would otherwise do inside it (the
+        load thread calls this on a motion built to be swapped in): one solve at its own state,
+        its result dropped, so the compiled core's model, mirrors and row stack exist. Nothing
+        of the motion changes."""
+        solve(self.ws, State(self.t, self.q, self.v, self._active), self.tracks,
+              list(self.contacts.values()), self.params)
+
     def rebase(self, other: Motion) -> None:
         """Take over from `other`, the motion this one replaces (this one built from an older
         state, not stepped yet): its q, v, servo lead and joint-range warm start; the relative

@@ -325,6 +325,29 @@ def test_a_bounded_run_faulted_ends_at_its_duration_with_status_5(running):
     assert all(not s.torque for s in mock.servos.values())
 
 
+def test_a_bounded_run_that_faults_before_its_motion_starts_ends_too():
+    """A fault in the start-up ramp (a servo silent from torque-on): the motion never started,
+    so `--duration` counts from the loop's first tick (issue 14: a Poppy bring-up sat until
+    the benchmark's timeout)."""
+    from robotd.bus.mock.bus import Window
+    from robotd.daemon.loop import EXIT_FAULTED
+
+    robot = load_robot(CONFIGS / "op3.yaml")
+    robot.config.control.start.ramp_velocity = 0.2  # a long ramp
+
+    def silent(mock: MockBus) -> None:
+        mock.faults.silent[1] = [Window(0.3, 0.3, after_torque=True)]  # back for the stop
+
+    rig = VirtualRig(robot, load_choreography(CONFIGS / "choreography" / "op3_reach.yaml",
+                                              robot), place=silent)
+    rig.daemon.duration = 1.0
+    rig.wait_state("faulted", within=5.0)
+    assert rig.daemon._started_at is None  # still in the ramp
+    with pytest.raises(RuntimeError, match="the loop ended"):
+        rig.run_for(2.0)
+    assert rig.daemon._ended_faulted and rig.stop() == EXIT_FAULTED
+
+
 class GatedLoader:
     """The daemon's loader in this process (no child), held at a gate: a test decides when a
     load is ready, in daemon time."""

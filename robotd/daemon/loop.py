@@ -37,7 +37,7 @@ from robotd.daemon.notify import Notifier
 from robotd.daemon.paths import choreography_file, recording_file
 from robotd.daemon.stats import LoopStats
 from robotd.daemon.status import StreamViews, format_status
-from robotd.daemon.timed import Timed, aligned_deadline, due
+from robotd.daemon.timed import Timed, aligned_deadline, due, next_is_due
 from robotd.daemon.worker import Background, ChoreographyLoader, Outcome
 from robotd.errors import UserError
 from robotd.limits import LIMITS
@@ -181,6 +181,7 @@ class Daemon:
         self._deadline = 0.0  # the clock time the current tick was due at
         self._taught: list[int] = []  # servo-joint indices freed by `teach` (torque off)
         self._started_at: float | None = None  # clock time the motion first started
+        self._loop_started: float | None = None  # clock time of the loop's first tick
         self._ended_faulted = False  # `--duration` ran out while faulted (EXIT_FAULTED)
         # the network's publisher asks for snapshots at least this often [s] (None: no publisher)
         self.snapshot_every: float | None = None
@@ -425,7 +426,7 @@ class Daemon:
 
     def _loop(self) -> None:
         clock = self.clock
-        next_deadline = clock.now()
+        next_deadline = self._loop_started = clock.now()
         dt = self.period  # the time this tick stands for: its period, and the skipped ones'
         while not self._exit:
             clock.wait_until(next_deadline)
@@ -434,6 +435,7 @@ class Daemon:
             self.stats.jitter.add(start - next_deadline)
             self.stats.starts.add(start)
             self.stats.ticks += 1
+            self.stats.phases.clear()
             self._deadline = next_deadline
             try:
                 self._tick(start, dt)
@@ -443,7 +445,8 @@ class Daemon:
                 log.exception("internal error in a tick; stopping")
                 self._internal_error = True
                 self.request_stop()
-            self.stats.work.add(time.perf_counter() - work_start)
+            work = time.perf_counter() - work_start
+            self.stats.work.add(work)
             self.stats.cpu.add(time.thread_time() - cpu_start)
             next_deadline += self.period
             late = clock.now() - next_deadline
@@ -452,17 +455,18 @@ class Daemon:
                 skipped = int(late // self.period) + 1  # tick steps the motion by their time
                 self.stats.overruns += skipped
                 next_deadline += skipped * self.period
-                dt = self._catch_up((1 + skipped) * self.period)
+                dt = self._catch_up((1 + skipped) * self.period, work)
             if self._rephase_to is not None:  # a timed command: a deadline on its `at`
                 next_deadline = aligned_deadline(next_deadline, self._rephase_to, self.period)
                 self._rephase_to = None
             if self._tick_index % 200 == 0:
                 gc.collect(0)
 
-    def _catch_up(self, elapsed: float) -> float:
+    def _catch_up(self, elapsed: float, work: float) -> float:
         """The step the next tick makes after an overrun: the time since the last tick (so the
         choreography keeps the clock's pace), at most `LIMITS.catch_up_seconds`; the rest of a
-        longer stall is lost (logged, at most once a second)."""
+        longer stall is lost (logged, at most once a second, with where the tick's `work`
+        went: a stall outside the tick is the machine's, not the loop's)."""
         if elapsed <= LIMITS.catch_up_seconds:
             return elapsed
         self.stats.lost_seconds += elapsed - LIMITS.catch_up_seconds
@@ -470,8 +474,9 @@ class Daemon:
         if now >= self._lost_logged + 1.0:
             self._lost_logged = now
             log.warning("the loop stalled for %.0f ms: the choreography lost %.0f ms (%.2f s "
-                        "in all)", 1e3 * elapsed, 1e3 * (elapsed - LIMITS.catch_up_seconds),
-                        self.stats.lost_seconds)
+                        "in all); the tick took %.0f ms (%s)", 1e3 * elapsed,
+                        1e3 * (elapsed - LIMITS.catch_up_seconds), self.stats.lost_seconds,
+                        1e3 * work, self.stats.where(work))
         return LIMITS.catch_up_seconds
 
     def _emergency_stop(self) -> None:
@@ -531,16 +536,19 @@ class Daemon:
                 self._take_present(self.bus.collect_present())
             except BusError as exc:
                 self._bus_error(exc)
-            self.stats.collect.add(time.perf_counter() - t0)
+            self.stats.add("collect", time.perf_counter() - t0)
         try:
             if self.bus_open and self.state not in ("faulted", "stopped") and (
                     self._tick_index % self.cfg.read_every == 0):
                 t0 = time.perf_counter()
                 self.bus.request_present()
-                self.stats.request.add(time.perf_counter() - t0)
+                self.stats.add("request", time.perf_counter() - t0)
                 self.read_pending = True
         except BusError as exc:
             self._bus_error(exc)
+        if next_is_due(self._deadline, self.period, self._timed) and \
+                self.state in ("running", "paused"):
+            self._ready_timed_load()
         self._publish(now)
 
     def _step(self, now: float, dt: float) -> None:
@@ -586,7 +594,7 @@ class Daemon:
             self._fault(f"the solver failed ({type(exc).__name__}: {exc}); the last valid "
                         "goals are held")
             return
-        self.stats.solver.add(time.perf_counter() - t0)
+        self.stats.add("solver", time.perf_counter() - t0)
         sol = tick.solution
         self.solution = sol
         self.corrected += sol.corrected
@@ -628,7 +636,7 @@ class Daemon:
         goals = np.clip(goals, self.lower, self.upper)
         t0 = time.perf_counter()
         self.bus.write_goals(goals)
-        self.stats.write.add(time.perf_counter() - t0)
+        self.stats.add("write", time.perf_counter() - t0)
         self.goals = goals
         self.goals_valid = True
 
@@ -689,9 +697,11 @@ class Daemon:
             self._fault(str(exc))
 
     def _faulted_step(self, now: float) -> None:
-        if self.duration is not None and self._started_at is not None and \
-                now - self._started_at > self.duration and not self._ended_faulted:
-            # a bounded run (`--duration`) never waits for an operator's `resume` for ever
+        # a bounded run (`--duration`) never waits for an operator's `resume` for ever: its
+        # duration counts from the motion's start, or from the loop's when it faulted before
+        began = self._started_at if self._started_at is not None else self._loop_started
+        if self.duration is not None and began is not None and \
+                now - began > self.duration and not self._ended_faulted:
             log.error("the run's --duration of %g s passed while faulted (%s): stopping",
                       self.duration, self.reason)
             self._ended_faulted = True
@@ -861,7 +871,9 @@ class Daemon:
         def job() -> Motion:  # the load thread
             path = choreography_file(directory, file)
             choreo = loader.load(path, file)
-            return Motion(robot, choreo, params, q=q, v=v, lead=lead)
+            motion = Motion(robot, choreo, params, q=q, v=v, lead=lead)
+            motion.warm()  # its first tick in the loop then costs what any tick does
+            return motion
 
         def then(outcome: Outcome) -> None:  # the loop, at a tick boundary
             self._loading = None
@@ -942,6 +954,15 @@ class Daemon:
         log.info("%s armed for %.6f cancelled by %s", timed.what, timed.at, by)
         return timed.what
 
+    def _ready_timed_load(self) -> None:
+        """The tick before a timed load's: its motion takes over from this tick's end state
+        (what the next tick starts from) and solves once, after this tick's bus work."""
+        timed = self._timed
+        assert timed is not None and self.motion is not None
+        timed.motion.rebase(self.motion)
+        timed.motion.warm()
+        timed.rebased = True
+
     def _begin_timed(self, dt: float) -> float:
         """The tick at a timed command's `at`: apply it; the step this tick makes (a load's
         new motion starts at `at`: after an overrun past it, it steps the time since)."""
@@ -951,7 +972,7 @@ class Daemon:
         late = self._deadline - timed.at
         behind = f" ({1e3 * late:.1f} ms late: the loop overran)" if late > 1e-6 else ""
         if timed.name == "load":
-            self._swap(timed.motion)
+            self._swap(timed.motion, rebased=timed.rebased)
             log.info("began %s at its start time%s", timed.what, behind)
             return min(self.period + max(0.0, late), LIMITS.catch_up_seconds)
         try:
@@ -961,11 +982,13 @@ class Daemon:
             log.warning("%s at %.6f not applied: %s", timed.what, timed.at, " ".join(exc.lines))
         return dt
 
-    def _swap(self, new: Motion) -> None:
-        """The new motion takes over from the current state (bounded work: `Motion.rebase`)."""
+    def _swap(self, new: Motion, rebased: bool = False) -> None:
+        """The new motion takes over from the current state (bounded work: `Motion.rebase`;
+        `rebased`: it already did, at the end of the last tick)."""
         old = self.motion
         assert old is not None
-        new.rebase(old)
+        if not rebased:
+            new.rebase(old)
         if self._rec is not None:  # the arrays' columns (tracks) change with the choreography
             self._record_stop(None, "a new choreography was loaded")
         if old.paused:

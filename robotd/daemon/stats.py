@@ -44,13 +44,27 @@ class LoopStats:
         self.overruns = 0  # ticks that began a whole period late (skipped, never bursted)
         self.ticks = 0
         self.lost_seconds = 0.0  # choreography time lost to stalls beyond the catch-up step
+        self.phases: dict[str, float] = {}  # s per phase of the tick running (`add`)
+
+    def add(self, phase: str, seconds: float) -> None:
+        """A phase of this tick (solver, write, collect, request): its ring and the tick's."""
+        getattr(self, phase).add(seconds)
+        self.phases[phase] = self.phases.get(phase, 0.0) + seconds
+
+    def where(self, work: float) -> str:
+        """Where the last tick's `work` seconds went, for a stall's log line."""
+        parts = [f"{name} {1e3 * s:.0f} ms" for name, s in self.phases.items() if s >= 1e-3]
+        rest = work - sum(self.phases.values())
+        if rest >= 1e-3:
+            parts.append(f"the rest of the tick {1e3 * rest:.0f} ms")
+        return ", ".join(parts) or "nothing in particular"
 
     def snapshot(self) -> LoopStats:
         """A copy for another thread (the status): the loop goes on adding to its own rings
         (a few tens of kB copied; cheap next to a tick)."""
         other = LoopStats.__new__(LoopStats)
         for name, value in vars(self).items():
-            setattr(other, name, value.copy() if isinstance(value, Ring) else value)
+            setattr(other, name, value.copy() if isinstance(value, Ring | dict) else value)
         return other
 
     def rate(self) -> float | None:

@@ -29,6 +29,7 @@ class Timed:
     at: float  # the daemon's clock, s
     what: str  # for the logs and the status: "load op3_reach.yaml"
     motion: Any = None  # load: the ready Motion swapped in at `at`
+    rebased: bool = False  # load: already taken over from the running motion (`ahead`)
 
 
 def aligned_deadline(next_deadline: float, at: float, period: float) -> float:
@@ -38,6 +39,14 @@ def aligned_deadline(next_deadline: float, at: float, period: float) -> float:
     if at < next_deadline:
         return next_deadline
     return at - math.floor((at - next_deadline) / period + 0.5) * period
+
+
+def next_is_due(deadline: float, period: float, timed: Timed | None) -> bool:
+    """Whether the tick after the one at `deadline` is `timed`'s: a load's motion is then made
+    ready at the end of this tick (`Motion.rebase` on the state the next tick starts from, and a
+    first solve), so that the tick at `at` only swaps it in and steps it."""
+    return (timed is not None and timed.name == "load" and not timed.rebased
+            and deadline + period >= timed.at - SAME_TICK)
 
 
 def due(deadline: float, timed: Timed | None) -> bool:
