@@ -27,7 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import loop as loop_bench  # noqa: E402  (benchmarks/loop.py: start, stop, the robot file)
-from network import free_port, percentile  # noqa: E402
+from network import free_port, goal_writes, percentile  # noqa: E402
 
 from robotd.robotctl import request  # noqa: E402
 
@@ -35,7 +35,6 @@ ROOT = Path(__file__).resolve().parents[1]
 CHOREOGRAPHIES = ROOT / "configs" / "choreography"
 FILES = ("op3_reach_left.yaml", "op3_reach_right.yaml")
 RATE = 200.0
-GOAL_POSITION = 116  # the goals' address (XM430, Protocol 2.0): the Sync Write of each tick
 BEGIN_SECONDS = 30.0  # after its start time, a run whose robots did not both begin gives up
 
 
@@ -52,19 +51,6 @@ def fleet(endpoints: list[str], *args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "robotd.robotctl", "fleet", *args, *connect,
                            "--timeout", "30"], capture_output=True, text=True, timeout=120,
                           cwd=ROOT)
-
-
-def goal_writes(trace: Path) -> list[float]:
-    """The times of the goal-position Sync Writes on one mock's wire."""
-    out = []
-    for line in trace.read_text().splitlines():
-        try:
-            e = json.loads(line)
-        except ValueError:
-            continue  # the last line, cut by the stop
-        if e.get("inst") == "sync_write" and e.get("addr") == GOAL_POSITION and "t" in e:
-            out.append(e["t"])
-    return out
 
 
 def summary(xs: list[float]) -> dict:
@@ -142,7 +128,7 @@ def main(argv: list[str] | None = None) -> dict:
     steady: list[float] = []  # the same for the ticks after it (the half second that follows)
     period = 1.0 / RATE
     for name, r in robots.items():
-        writes = goal_writes(r["dir"] / "trace.jsonl")
+        writes = [e["t"] for e in goal_writes(r["dir"] / "trace.jsonl")]
         firsts[name] = []
         for began in r["began"]:
             first = next(t for t in writes if t >= began - 1e-4)  # the tick at began_at

@@ -63,17 +63,26 @@ def yaw_pose(yaw: float) -> bytes:
     return messages.encode(msg, messages.POSE_STAMPED)
 
 
-def head_moves(trace: Path, sent: list[float]) -> list[float]:
-    """For each send time: seconds to the first goal write whose head_pan goal differs from
-    the last one written before it."""
-    writes = []
+GOAL_POSITION = 116  # the goals' address (XM430, Protocol 2.0): each tick's Sync Write
+
+
+def goal_writes(trace: Path) -> list[dict]:
+    """The goal-position Sync Writes on one mock's wire (its trace's events, in order)."""
+    out = []
     for line in trace.read_text().splitlines():
         try:
             e = json.loads(line)
         except ValueError:
             continue  # the last line, cut by the stop
-        if e.get("inst") == "sync_write" and e.get("addr") == 116 and "t" in e:
-            writes.append((e["t"], e["values"].get(str(HEAD_PAN))))
+        if e.get("inst") == "sync_write" and e.get("addr") == GOAL_POSITION and "t" in e:
+            out.append(e)
+    return out
+
+
+def head_moves(trace: Path, sent: list[float]) -> list[float]:
+    """For each send time: seconds to the first goal write whose head_pan goal differs from
+    the last one written before it."""
+    writes = [(e["t"], e["values"].get(str(HEAD_PAN))) for e in goal_writes(trace)]
     out = []
     for t0 in sent:
         before = [v for t, v in writes if t < t0]

@@ -176,6 +176,7 @@ def test_teach_captures_the_pose_the_mock_was_moved_to(tmp_path):
     lo, hi = shoulder.lower, shoulder.upper
     taught = float(np.clip(robot.q0[shoulder.idx_q] - 0.9, lo + 0.05, hi - 0.05))
     ticks = int(JointTicks([shoulder]).ticks(np.array([taught]))[0])
+    at_rest = float(JointTicks([shoulder]).angles(np.array([ticks]))[0])  # where the hand stops
     rig = Rig(tmp_path, mock_args=("--hand", f"{shoulder.id}:{ticks}"))
     att = studio = None
     try:
@@ -184,17 +185,24 @@ def test_teach_captures_the_pose_the_mock_was_moved_to(tmp_path):
         studio = Studio(att.robot, att, port=0, spec=keyframes.default_spec(att.robot, "taught"))
         reply = studio.teach(["r_sho_pitch"])
         assert reply["ok"] and "r_el" in reply["joints"], reply
+        # the shoulder at rest where the person left it (while teaching the plan stands still
+        # and the other joints hold: every later view has the same pose)
         t0 = time.monotonic()
         while True:
             v = att.view()
             if v is not None and v.present is not None and \
-                    abs(v.present[shoulder.idx_q] - taught) < 0.01:
+                    abs(v.present[shoulder.idx_q] - at_rest) < 1e-4:  # (5 digits sent)
                 break
             assert time.monotonic() - t0 < HANG, rig.output()
             time.sleep(0.05)
+        seen = att.views
+        while att.views < seen + 2:  # a frame or two more, all at that pose
+            assert time.monotonic() - t0 < HANG, rig.output()
+            time.sleep(0.05)
+        pose = att.view().present
         names = studio.capture_pose(1.5)
         assert "r_hand" in names, names
-        pose = att.view().present
+        np.testing.assert_array_equal(att.view().present, pose)  # it was standing still
         got = np.array(dict(studio.spec.tracks["r_hand"].keyframes)[1.5])
         # independently: the hand (r_el_link's frame, offset as the config says) at the pose,
         # less its place at generate's start pose (the robot's q0)

@@ -14,7 +14,7 @@ import dataclasses
 import logging
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future
 from pathlib import Path
 from typing import Protocol
@@ -127,31 +127,26 @@ class Studio:
             with gui.add_folder("Keyframes"):
                 self.cap_t = gui.add_number("capture at t (s)", self._next_time(), min=0.0,
                                             step=0.1)
-                cap = gui.add_button("capture the current targets")
-                cap.on_click(lambda _: self._capture())
+                self._button("capture the current targets", self._capture)
                 self.kf_list = gui.add_dropdown("keyframe", self._kf_options())
                 self.kf_time = gui.add_number("its time (s)", 0.0, min=0.0, step=0.1)
                 self.kf_list.on_update(lambda _: self._kf_selected())
-                move = gui.add_button("set its time")
-                move.on_click(lambda _: self._kf_move())
-                drop = gui.add_button("delete it")
-                drop.on_click(lambda _: self._kf_delete())
-                play = gui.add_button("run the keyframes (from t = 0)")
-                play.on_click(lambda _: self._run_spec())
+                self._button("set its time", self._kf_move)
+                self._button("delete it", self._kf_delete)
+                self._button("run the keyframes (from t = 0)", self._run_spec)
                 self.save_path = gui.add_text("file", save_to or "studio.yaml")
-                save = gui.add_button("save choreography YAML")
-                save.on_click(lambda _: self._save())
+                self._button("save choreography YAML", self._save)
             if isinstance(self.source, Attached):
                 with gui.add_folder("Teach by hand"):
                     self.teach_joints = gui.add_text("joints to free", "",
                                                      hint="comma-separated, e.g. r_sho_pitch")
-                    free = gui.add_button("free them (torque off)")
-                    free.on_click(lambda _: self._teach())
-                    pose = gui.add_button("capture the present pose")
-                    pose.on_click(lambda _: self._capture_pose())
-                    end = gui.add_button("end teaching (torque on, paused there)")
-                    end.on_click(lambda _: self._end_teach())
+                    self._button("free them (torque off)", self._teach)
+                    self._button("capture the present pose", lambda: self._capture(pose=True))
+                    self._button("end teaching (torque on, paused there)", self._end_teach)
         self.msg = gui.add_markdown("")
+
+    def _button(self, label: str, action: Callable[[], None]) -> None:
+        self.server.gui.add_button(label).on_click(lambda _: action())
 
     def _say(self, line: str) -> None:
         self.message = line
@@ -234,14 +229,6 @@ class Studio:
             raise UserError("capture: no state yet")
         return view
 
-    def _capture_pose(self) -> None:
-        with self._said():
-            t = float(self.cap_t.value)
-            names = self.capture_pose(t)
-            self.cap_t.value = round(t + 1.0, 3)
-            self._say(f"captured the present pose into {', '.join(names) or 'no track'} at "
-                      f"t = {t:g} s")
-
     def teach(self, joints: Sequence[str]) -> dict:
         """Attached: torque off on `joints` (the daemon's `teach`): its reply."""
         return self.source.teach(joints).result(timeout=LIMITS.reply_seconds + 5.0)
@@ -260,12 +247,14 @@ class Studio:
             self.source.end_teach().result(timeout=LIMITS.reply_seconds + 5.0)
             self._say("teaching ended: torque on, paused at the taught pose")
 
-    def _capture(self) -> None:
+    def _capture(self, pose: bool = False) -> None:
+        """The panel's capture buttons: the current targets, or (`pose`) the present pose."""
         with self._said():
             t = float(self.cap_t.value)
-            names = self.capture(t)
+            names = self.capture_pose(t) if pose else self.capture(t)
             self.cap_t.value = round(t + 1.0, 3)
-            self._say(f"captured {', '.join(names) or 'no track'} at t = {t:g} s")
+            what = "the present pose into " if pose else ""
+            self._say(f"captured {what}{', '.join(names) or 'no track'} at t = {t:g} s")
 
     def _kf_move(self) -> None:
         key = self._kf_key()

@@ -77,6 +77,15 @@ class _Target:
                             f"expected BUS/{rest})")
         return on[0], rest
 
+    def servo_numbers(self, text: str, flag: str, form: str, counts: tuple[int, ...]
+                      ) -> tuple[str, str, list[float]]:
+        """(bus, the text after BUS/, its numbers) of a servo's flag with `counts` fields."""
+        bus, rest = self.servo(text, flag, form)
+        parts = parse_window(rest, flag)
+        if len(parts) not in counts:
+            raise UserError(f"{flag}: expected {form} with a configured id (got {text!r})")
+        return bus, rest, parts
+
 
 def faults_from_args(args, robot: Robot) -> dict[str, Faults]:
     """Each bus's faults (by bus name) from the command line."""
@@ -85,19 +94,12 @@ def faults_from_args(args, robot: Robot) -> dict[str, Faults]:
                  short_reads=args.short_reads)
     faults = {name: Faults(**extra) for name in target.buses}
     for text in args.silent:
-        bus, rest = target.servo(text, "--silent", "ID:START[:DURATION]")
-        parts = parse_window(rest, "--silent")
-        if len(parts) not in (2, 3):
-            raise UserError(f"--silent: expected ID:START[:DURATION] with a configured id "
-                            f"(got {text!r})")
+        bus, rest, parts = target.servo_numbers(text, "--silent", "ID:START[:DURATION]", (2, 3))
         faults[bus].silent.setdefault(int(parts[0]), []).append(
             Window(parts[1], parts[2] if len(parts) == 3 else float("inf"),
                    _after_torque(rest, 1)))
     for text in args.overload:
-        bus, rest = target.servo(text, "--overload", "ID:TIME")
-        parts = parse_window(rest, "--overload")
-        if len(parts) != 2:
-            raise UserError(f"--overload: expected ID:TIME with a configured id (got {text!r})")
+        bus, rest, parts = target.servo_numbers(text, "--overload", "ID:TIME", (2,))
         faults[bus].overload[int(parts[0])] = parts[1]
         if _after_torque(rest, 1):
             faults[bus].overload_after_torque.add(int(parts[0]))
@@ -117,10 +119,7 @@ def faults_from_args(args, robot: Robot) -> dict[str, Faults]:
         faults[bus].late_ping[int(parts[0])] = (parts[1] / 1e3,
                                                 int(parts[2]) if len(parts) == 3 else 1)
     for text in args.hand:
-        bus, rest = target.servo(text, "--hand", "ID:TICKS")
-        parts = parse_window(rest, "--hand")
-        if len(parts) != 2:
-            raise UserError(f"--hand: expected ID:TICKS with a configured id (got {text!r})")
+        bus, _, parts = target.servo_numbers(text, "--hand", "ID:TICKS", (2,))
         faults[bus].hand[int(parts[0])] = parts[1]
     if not 0 <= args.corrupt < 1:
         raise UserError(f"--corrupt: out of range (got {args.corrupt}, expected 0 ≤ f < 1)")

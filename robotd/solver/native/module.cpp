@@ -64,6 +64,10 @@ void set_clip(Track& t, const std::vector<std::tuple<int, int, double>>& groups)
 
 NB_MODULE(_native, m) {
   m.doc() = "robotd's solver tick in C++ over Pinocchio (mirrors robotd.solver.solve)";
+  // The daemon freezes its start-up objects out of the collector (gc.freeze) and workspaces
+  // keep their solver for the process's life: at exit these objects are still alive by design,
+  // and nanobind's "leaked instances" report would only alarm the user reading the log.
+  nb::set_leak_warnings(false);
 
   nb::class_<Model>(m, "Model");
   // Model is held by shared_ptr across the solver and its kinematics.
