@@ -4,6 +4,7 @@ trip, the timeline over a recording. The solver is stepped by the test (no wall 
 
 from __future__ import annotations
 
+import math
 import socket
 import subprocess
 import sys
@@ -45,7 +46,10 @@ def studio(op3):
     from robotd.studio.app import Studio
 
     path = CONFIGS / "choreography" / "op3_reach.yaml"
-    live = LiveSolver(op3, load_choreography(path, op3), SolverParams.from_robot(op3))
+    # a View after every step: the test reads the newest state, never one the wall-clock rate
+    # limit held back (stepping faster than 30 a second left it ticks behind)
+    live = LiveSolver(op3, load_choreography(path, op3), SolverParams.from_robot(op3),
+                      publish_hz=math.inf)
     s = Studio(op3, live, port=free_port(), spec=keyframes.read_spec(path))
     s._stop.set()  # the test draws and steps itself
     s._thread.join(timeout=5)
