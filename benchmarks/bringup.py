@@ -9,13 +9,17 @@ announced, and the choreography takes its own length of clock time ± one tick.
 
 Prints ONE JSON line. Usage:
     bringup.py [--config configs/poppy_humanoid.yaml] [--choreography FILE] [--runs 10]
-               [--timeout 120]
+               [--timeout 120] [--keep DIR] [--trace] [--nice N]
+
+`--keep DIR`: the whole log of each run that did not pass or overran, as DIR/run-K.robotd.log
+(and with `--trace`, the mock's trace of every exchange, DIR/run-K.trace.jsonl).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import signal
 import subprocess
@@ -60,10 +64,17 @@ def _ports(mock: subprocess.Popen, buses: int) -> list[str]:
 
 
 def one_run(config: Path, buses: int, choreo: Path, duration: float, timeout: float,
-            tmp: Path) -> Run:
-    mock = subprocess.Popen([sys.executable, "-m", "robotd", "mockbus", "--config", str(config)],
+            tmp: Path, trace: bool = False, nice: int = 0) -> Run:
+    extra = ["--trace", str(tmp / "trace.jsonl")] if trace else []
+
+    def niced() -> None:
+        if nice:
+            os.nice(nice)
+
+    mock = subprocess.Popen([sys.executable, "-m", "robotd", "mockbus", "--config", str(config),
+                             *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-                            cwd=ROOT)
+                            cwd=ROOT, preexec_fn=niced)
     try:
         ports = _ports(mock, buses)
         time.sleep(0.3)  # every bus served
@@ -73,7 +84,7 @@ def one_run(config: Path, buses: int, choreo: Path, duration: float, timeout: fl
                 [sys.executable, "-m", "robotd", "run", "--config", str(config), *ports,
                  "--socket", str(tmp / "robotd.sock"), "--choreography", str(choreo),
                  "--duration", f"{duration:.3f}"],
-                stdout=f, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+                stdout=f, stderr=subprocess.STDOUT, text=True, cwd=ROOT, preexec_fn=niced)
             try:
                 code: int | None = proc.wait(timeout)
             except subprocess.TimeoutExpired:  # a hang: the log so far says where
@@ -115,6 +126,13 @@ def main() -> None:
                     default=ROOT / "configs" / "choreography" / "poppy_reach.yaml")
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--timeout", type=float, default=120.0)
+    ap.add_argument("--keep", type=Path,
+                    help="keep the logs of the runs that did not pass or overran here")
+    ap.add_argument("--nice", type=int, default=0,
+                    help="the daemon's and the mock's niceness (-10: as systemd/robotd.service "
+                         "runs the daemon; needs root)")
+    ap.add_argument("--trace", action="store_true",
+                    help="the mock traces every exchange; kept with the log (--keep)")
     args = ap.parse_args()
     from robotd.choreography import load_choreography
     from robotd.model import load_robot
@@ -124,12 +142,17 @@ def main() -> None:
     buses = len(robot.config.buses or {}) or 1
     runs = []
     with tempfile.TemporaryDirectory(prefix="robotd-bringup-") as tmp:
-        for _ in range(args.runs):
+        for k in range(args.runs):
             runs.append(one_run(args.config, buses, args.choreography, length + 0.5,
-                                args.timeout, Path(tmp)))
+                                args.timeout, Path(tmp), args.trace, args.nice))
+            if args.keep is not None and (not runs[-1].ok or runs[-1].overruns):
+                args.keep.mkdir(parents=True, exist_ok=True)
+                for name in ("robotd.log", "trace.jsonl"):
+                    if (Path(tmp) / name).exists():
+                        (Path(tmp) / name).replace(args.keep / f"run-{k + 1}.{name}")
     print(json.dumps({
         "config": str(args.config), "choreography": str(args.choreography),
-        "choreography_s": round(length, 3), "runs": len(runs),
+        "choreography_s": round(length, 3), "runs": len(runs), "nice": args.nice,
         "exit_0": sum(r.exit_status == 0 for r in runs),
         "faults": sum(bool(r.faults) for r in runs), "tracebacks": sum(r.tracebacks for r in runs),
         "rate_error_max_pct": max((abs(r.achieved_hz - r.announced_hz) / r.announced_hz * 100

@@ -317,3 +317,43 @@ def test_xl320_is_configured_by_its_own_table(tmp_path):
     assert s.get("goal_position") == m.rad_to_ticks(0.3)
     present = bus.read_present()
     assert present.method == "per_servo" and present.complete
+
+
+def test_waiting_for_a_reply_sleeps_in_the_kernel_instead_of_polling():
+    """The SDK looks for a reply in a loop until the packet is whole or its time is up. The
+    port's read waits in the kernel while nothing has arrived, so a silent servo costs a
+    handful of reads, not the thousands of a spinning loop (whose CPU the loop, the other bus
+    threads and a mock's replies need), and a reply that comes during the wait is read whole."""
+    import threading
+
+    import dynamixel_sdk as sdk
+
+    from robotd.bus.dynamixel import ExclusivePortHandler
+
+    master, slave = os.openpty()
+    port = ExclusivePortHandler(os.ttyname(slave), latency_ms=1)
+    os.close(slave)
+    ph = sdk.PacketHandler(1.0)
+    try:
+        assert port.openPort() and port.setBaudRate(1_000_000)
+        ser = port.ser
+        reads = []
+        real_read = ser.read
+        ser.read = lambda n: reads.append(n) or real_read(n)
+        port.setPacketTimeoutMillis(40)
+        packet, result = ph.rxPacket(port)
+        assert result == sdk.COMM_RX_TIMEOUT and packet == []
+        assert 1 <= len(reads) <= 20, len(reads)  # 40 ms in waits of at most READ_WAIT_MS
+
+        status = bytes([0xFF, 0xFF, 7, 2, 0, ~(7 + 2) & 0xFF])  # servo 7: no error
+        reads.clear()
+        answer = threading.Timer(0.01, os.write, (master, status))
+        answer.start()
+        port.setPacketTimeoutMillis(2000)
+        packet, result = ph.rxPacket(port)
+        answer.join()
+        assert result == sdk.COMM_SUCCESS and bytes(packet) == status
+        assert len(reads) <= 20, len(reads)
+    finally:
+        port.closePort()
+        os.close(master)

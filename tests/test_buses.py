@@ -253,6 +253,40 @@ def test_bulk_read_with_a_silent_servo_reads_the_rest_one_by_one():
     assert seen == ["bulk_read"] + ["read"] * len(rest)  # read one by one
 
 
+def test_a_ticks_read_budget_bounds_the_one_by_one_reads():
+    """In a tick (`read_budget`), the reads one by one after an incomplete Bulk Read stop when
+    the budget is spent: the servos not reached are missing this tick, as a silent one is,
+    never read into the next tick's time; with time enough, or no budget, all are read."""
+    joints = chain(POPPY_LEGS)
+    faults = Faults(silent={13: [Window(0.0)]})
+    mock, bus = attach(joints, 1.0, faults)
+    ids = [i for i, _ in POPPY_LEGS]
+    seen = counting(mock)
+    bus.read_budget(0.0)
+    present = bus.read_present()
+    assert seen == ["bulk_read"]  # no time left: no read one by one
+    after = ids[ids.index(13):]
+    assert present.missing == after
+    assert len(present.servos) == ids.index(13)
+    assert np.all(np.isnan(present.positions[[ids.index(i) for i in after]]))
+    seen.clear()
+    bus.read_budget(1.0)  # a whole second of port time: all of them
+    assert bus.read_present().missing == [13]
+    assert seen == ["bulk_read"] + ["read"] * len(after)
+    seen.clear()
+    bus.read_budget(None)
+    assert bus.read_present().missing == [13]
+    assert seen == ["bulk_read"] + ["read"] * len(after)
+    # the plan's own reads one by one (an AX servo: no Bulk Read) are planned time, never cut
+    mock, bus = attach(chain(POPPY_LEGS + [(31, "AX-12A")]), 1.0,
+                       Faults(silent={13: [Window(0.0)]}))
+    seen = counting(mock)
+    bus.read_budget(0.0)
+    present = bus.read_present()
+    assert seen == ["bulk_read", "read"] and 31 in present.servos
+    assert present.missing == after
+
+
 def test_spread_reads_a_share_each_tick_and_keeps_the_last_reading():
     """AX servos (no Bulk Read) spread over ticks: each request reads its share; the others
     keep their last reading and are not missing; after `read_spread` ticks all were read."""

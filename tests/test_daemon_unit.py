@@ -480,3 +480,29 @@ def test_the_phase_shift_puts_a_deadline_on_at_within_half_a_period(next_deadlin
     n = (at - moved) / period
     assert n >= -1e-9 and abs(n - round(n)) < 1e-6
     assert aligned_deadline(at + period, at, period) == at + period  # already past: kept
+
+
+def test_a_stall_of_the_machine_is_not_a_silent_servo(running):
+    """The loop itself held up longer than fault.reply_window (the machine stalled inside a
+    tick): the answers collected after it are fresh, so no servo counts as silent and the run
+    goes on (the stall is counted as overruns); a servo that does not answer still faults once
+    the window has passed."""
+    from robotd.bus.mock.bus import Window
+
+    robot, mock, daemon, rig = running
+    window = robot.config.control.fault.reply_window
+    step = daemon._step
+
+    def stalled(now: float, dt: float) -> None:
+        daemon._step = step
+        rig.clock.t += 2.5 * window  # the tick's own work took that long
+        step(now, dt)
+
+    daemon._step = stalled
+    rig.run_for(0.2)
+    assert daemon._step is step and daemon.stats.overruns >= 2  # the stall did happen
+    assert daemon.state == "running", daemon.reason
+    now = rig.clock.now()
+    mock.faults.silent[1] = [Window(now)]
+    rig.run_for(window + 4 * daemon.period)
+    assert daemon.state == "faulted" and "no reply from servo 1 " in daemon.reason

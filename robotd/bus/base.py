@@ -118,6 +118,13 @@ class Bus(ABC):
     @abstractmethod
     def collect_present(self) -> Present: ...
 
+    @abstractmethod
+    def read_budget(self, seconds: float | None) -> None:
+        """How long from now this tick's reads may still take: where a group read came back
+        incomplete, the one-by-one reads of the rest stop there, and the servos they did not
+        reach are `missing` this tick (a late or silent line never stretches a tick into the
+        next). None: no limit (bring-up, recovery, tools)."""
+
     def read_present(self, extended: bool = False) -> Present:
         """Every servo read now (whatever the plan spreads): bring-up and recovery need all."""
         self.request_present(extended)

@@ -24,6 +24,7 @@ import contextlib
 import logging
 import math
 import os
+import select
 import termios
 import time
 from collections.abc import Callable
@@ -43,6 +44,7 @@ from robotd.servos.model import servo_model_by_number
 log = logging.getLogger("robotd.bus")
 
 _OK = sdk.COMM_SUCCESS
+READ_WAIT_MS = 5.0  # the longest one wait for a reply's bytes before the SDK looks at its clock
 
 
 def usb_latency_timer(port: str) -> int | None:
@@ -121,6 +123,19 @@ class ExclusivePortHandler(sdk.PortHandler):
 
     def getCFlagBaud(self, baudrate):  # noqa: N802 - pyserial sets any rate on Linux
         return baudrate
+
+    def readPort(self, length):  # noqa: N802
+        """What has arrived, up to `length` bytes; when nothing has, first wait in the kernel
+        (select: no CPU, no GIL) until a byte arrives or the packet's time is up. The SDK polls
+        this in a loop: with the port's own non-blocking read that loop spins for the whole of a
+        reply, and on a small computer the spinning takes the CPU that the loop, the other bus
+        threads and the servos' side (a mock) need, so replies come later and it spins longer."""
+        ser = self.ser
+        if not ser.in_waiting:
+            left = self.packet_timeout - self.getTimeSinceStart()  # ms
+            if left > 0:
+                select.select([ser.fd], [], [], min(left, READ_WAIT_MS) * 1e-3)
+        return ser.read(length)
 
 
 # --- the wire-time model ---------------------------------------------------------------------
@@ -220,6 +235,7 @@ class DynamixelBus(Bus):
         self._conv = JointTicks(self.joints)
         self._goals: sdk.GroupSyncWrite | None = None  # one Sync Write group per open port
         self._pending: _Pending | None = None  # a read sent whose answer is not collected yet
+        self._until: float | None = None  # port time [ms] the one-by-one reads stop (read_budget)
         self._answer: Present | None = None  # … collected early, before a transmission
         self._extended = False
         self.group_method, group, single = self._groups()
@@ -260,6 +276,10 @@ class DynamixelBus(Bus):
             self._goals = sdk.GroupSyncWrite(self.port, self.ph, item.address, item.size)
             for j in self.joints:
                 self._goals.addParam(j.id, [0] * item.size)
+
+    def read_budget(self, seconds: float | None) -> None:
+        self._until = None if seconds is None or self.port is None else \
+            self.port.getCurrentTime() + 1e3 * max(seconds, 0.0)
 
     def close(self) -> None:
         self._pending = self._answer = None
@@ -659,10 +679,12 @@ class DynamixelBus(Bus):
         elif method == "bulk_read":
             raw = self._collect_bulk(pending.group)
         asked = list(pending.group) + list(pending.single)
-        rest = [i for i in asked if i not in raw]
-        if rest:
-            raw.update(self._per_servo(rest))
+        if pending.single:  # the plan's own reads one by one: always (their time is planned)
+            raw.update(self._per_servo(list(pending.single)))
             method = method or "per_servo"
+        rest = [i for i in pending.group if i not in raw]
+        if rest:  # what the group read did not bring: while the tick's read budget lasts
+            raw.update(self._per_servo(rest, self._until))
         return self._present(raw, method or "per_servo", asked)
 
     def _collect_fast(self, ids: tuple[int, ...]) -> dict[int, tuple[int, bytes]]:
@@ -725,9 +747,13 @@ class DynamixelBus(Bus):
         self.port.is_using = False
         return out
 
-    def _per_servo(self, ids: list[int]) -> dict[int, tuple[int, bytes]]:
+    def _per_servo(self, ids: list[int], until: float | None = None
+                   ) -> dict[int, tuple[int, bytes]]:
+        """One read per servo, in order; none begun after port time `until` [ms]."""
         out = {}
         for dxl_id in ids:
+            if until is not None and self.port.getCurrentTime() >= until:
+                break
             j = self.by_id[dxl_id]
             m = j.servo
             if self._extended and self.uniform:

@@ -223,6 +223,10 @@ class MultiBus(Bus):
     def read_present(self, extended: bool = False) -> Present:
         return self._merge(self._all(lambda m: m.bus.read_present(extended)))
 
+    def read_budget(self, seconds: float | None) -> None:
+        for m in self.members.values():  # a field each bus's worker reads: no exchange
+            m.bus.read_budget(seconds)
+
     def _merge(self, parts: dict[str, Present]) -> Present:
         positions = np.full(len(self.joints), np.nan)
         servos, missing, methods, t = {}, [], [], 0.0

@@ -52,6 +52,9 @@ REOPEN_EVERY = 1.0  # s between attempts to reopen a vanished bus
 # The loop runs with a short GIL switch interval: a worker thread (building a loaded motion,
 # unpickling it) otherwise keeps the loop waiting up to 5 ms (the default) after each wake-up.
 SWITCH_INTERVAL = 0.0005  # s
+# A tick's one-by-one reads (after a group read came back incomplete) end this many periods after
+# its deadline: the servos not reached are missing this tick, and the next tick starts on time.
+READ_BUDGET = 0.75
 STATUS_PUBLISH = 0.05  # s between the snapshots the loop hands the socket thread …
 STREAM_PUBLISH = 1.0 / LIMITS.stream_rate_hz  # … and while a state-stream subscriber is on
 
@@ -277,10 +280,11 @@ class Daemon:
         2. the goals ramp at the ramp speed to `then_target`;
         3. hold there until a servo that lagged at most START_TOLERANCE behind has caught up;
         then the speed limits go back to none (the goals are followed directly, as streaming
-        needs) and `then` runs."""
+        needs) in a tick of their own, and `then` runs on the next."""
         from robotd.bus.goals import START_TOLERANCE
 
         self.state = "starting"
+        self.bus.read_budget(None)  # bring-up reads every servo, however long it takes
         speed = self.cfg.start.ramp_velocity
         if not self.bus_open:
             self.bus.open()
@@ -312,6 +316,7 @@ class Daemon:
         deadline = self.clock.now() + self.cfg.start.ramp_timeout
         settle = START_TOLERANCE / speed + 2 * self.period
         held_until = [math.inf]
+        speed_limited = [True]
 
         def inside() -> None:  # stage 1, re-armed every tick until the servos are in range
             p = self.present.positions if self.present is not None else start * np.nan
@@ -333,7 +338,13 @@ class Daemon:
             if now < held_until[0]:
                 self.ramp = Ramp(target, arrived, deadline, what)
                 return
-            self.bus.set_profile_velocity(None)
+            if speed_limited[0]:
+                # In a tick of its own (a write and its status per servo on Protocol 1.0), so
+                # that the motion's first tick starts on time.
+                self.bus.set_profile_velocity(None)
+                speed_limited[0] = False
+                self.ramp = Ramp(target, arrived, deadline, what)
+                return
             then()
 
         self.ramp = Ramp(start, inside, deadline, what)
@@ -517,6 +528,7 @@ class Daemon:
         collected only after the solve, so it has a whole tick to arrive instead of stalling
         the write (the bus collects it first itself when anything is sent before)."""
         self._tick_index += 1
+        self.bus.read_budget(self._deadline + READ_BUDGET * self.period - now)
         self._drain_inbox(LIMITS.commands_per_tick)
         self._commands()
         if self._stop_requested.is_set():
@@ -550,6 +562,7 @@ class Daemon:
                 self.state in ("running", "paused"):
             self._ready_timed_load()
         self._publish(now)
+        self.bus.read_budget(None)
 
     def _step(self, now: float, dt: float) -> None:
         state = self.state

@@ -95,6 +95,9 @@ class SimBus(Bus):
         self._require_open()
         self._pending, self._extended = True, extended
 
+    def read_budget(self, seconds: float | None) -> None:
+        """Every servo answers every read here: nothing to bound."""
+
     def collect_present(self) -> Present:
         if not self._pending:
             raise BusError("collect_present without a request")
