@@ -122,8 +122,8 @@ def one_run(config: Path, buses: int, choreo: Path, duration: float, timeout: fl
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", type=Path, default=ROOT / "configs" / "poppy_humanoid.yaml")
-    ap.add_argument("--choreography", type=Path,
-                    default=ROOT / "configs" / "choreography" / "poppy_reach.yaml")
+    ap.add_argument("--choreography", type=Path,  # 8 s, as issue 14 asks
+                    default=ROOT / "benchmarks" / "choreography" / "poppy_both_hands_8s.yaml")
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--timeout", type=float, default=120.0)
     ap.add_argument("--keep", type=Path,
