@@ -171,6 +171,14 @@ def test_rate_within_1_2000_hz(tmp_path, mini, rate):
     only(problems(tmp_path, mini), "control.rate_hz", "out of range", "Hz")
 
 
+@pytest.mark.parametrize("section,key,value", [
+    ("start", "ramp_timeout", 1e9), ("stop", "timeout", 1e9), ("stop", "timeout", 61.0)])
+def test_start_and_stop_timeouts_are_bounded(tmp_path, mini, section, key, value):
+    """A ramp or a stop never waits without end: the timeouts have upper bounds."""
+    mini["control"].setdefault(section, {})[key] = value
+    only(problems(tmp_path, mini), f"control.{section}.{key}", "out of range", "s)")
+
+
 def test_rate_bounds_are_allowed(tmp_path, mini):
     for rate in (1, 2000):
         mini["control"]["rate_hz"] = rate

@@ -26,15 +26,10 @@ from robotd.network import keys, messages  # noqa: E402
 from robotd.network.zconfig import zenoh_config  # noqa: E402
 from robotd.robotctl import connect  # noqa: E402
 from tests import test_daemon  # noqa: E402
+from tests.conftest import free_port  # noqa: E402
 from tests.test_daemon import HANG, ROOT, fast_config  # noqa: E402
 
 rig_factory = test_daemon.rig_factory  # the same fixture: Rigs made and always cleaned up
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 # The solver the daemons here run: these tests are about the network, and the reference solver

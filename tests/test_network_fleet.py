@@ -10,8 +10,9 @@ import pytest
 
 pytest.importorskip("zenoh")
 
+from tests.conftest import free_port  # noqa: E402
 from tests.test_daemon import HANG, ROOT, Rig  # noqa: E402
-from tests.test_network_daemon import config, free_port  # noqa: E402
+from tests.test_network_daemon import config  # noqa: E402
 
 
 @pytest.fixture

@@ -5,7 +5,6 @@ trip, the timeline over a recording. The solver is stepped by the test (no wall 
 from __future__ import annotations
 
 import math
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -25,15 +24,9 @@ from robotd.studio import keyframes  # noqa: E402
 from robotd.studio.figure import figure_of  # noqa: E402
 from robotd.studio.live import LiveSolver  # noqa: E402
 from robotd.studio.playback import Playback, read_recording  # noqa: E402
-from tests.conftest import CONFIGS, ROOT, config_for  # noqa: E402
+from tests.conftest import CONFIGS, ROOT, config_for, free_port  # noqa: E402
 
 CHOREOS = sorted((CONFIGS / "choreography").glob("*.yaml"))
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")

@@ -55,8 +55,7 @@ def test_the_studio_draws_and_follows_a_target_moved_from_the_server(tmp_path):
     from robotd.solver import SolverParams
     from robotd.studio.app import Studio
     from robotd.studio.live import LiveSolver
-    from tests.conftest import CONFIGS
-    from tests.test_studio import free_port
+    from tests.conftest import CONFIGS, free_port
 
     driver = _browser()
     robot = load_robot(CONFIGS / "op3.yaml")

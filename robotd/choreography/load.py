@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -15,7 +14,7 @@ from robotd.config.schema import GainSpec
 from robotd.limits import LIMITS
 from robotd.model.robot import Robot, frame_names
 from robotd.names import did_you_mean, expected_name
-from robotd.schema import INVALID, key_names, parse
+from robotd.schema import INVALID, finite_number, key_names, parse
 from robotd.yamlio import Kind, Source, load_yaml
 
 if TYPE_CHECKING:  # the solver (and scipy) are imported once a file has passed its checks
@@ -95,14 +94,6 @@ def _gains(robot: Robot, ts: TrackSpec) -> Gains:
     return Gains(chosen.kp, chosen.kd)
 
 
-def _finite(x: object) -> bool:
-    """A finite number (not a bool; an integer too large for a float is not)."""
-    if isinstance(x, bool) or not isinstance(x, int | float):
-        return False
-    try:
-        return math.isfinite(x)
-    except OverflowError:
-        return False
 
 
 def _keyframes(ts: TrackSpec, path: tuple, src: Source, dim: int | None,
@@ -144,7 +135,7 @@ def _keyframes(ts: TrackSpec, path: tuple, src: Source, dim: int | None,
                     src.problem(kp + (1, jn), "not an actuated joint", jn,
                                 expected_name("a joint of the robot", jn, known))
                     ok = False
-                elif not _finite(angle):
+                elif not finite_number(angle):
                     src.problem(kp + (1, jn), "wrong type", angle, "a finite angle in rad")
                     ok = False
                 elif ts.values == "absolute" and not known[jn].lower <= angle <= known[jn].upper:
@@ -155,7 +146,7 @@ def _keyframes(ts: TrackSpec, path: tuple, src: Source, dim: int | None,
             values.append(row)
             continue
         if not (isinstance(value, list) and len(value) == dim and all(
-                _finite(x) and abs(x) < 1e3 for x in value)):
+                finite_number(x) and abs(x) < 1e3 for x in value)):
             src.problem(kp + (1,), "wrong value", value, f"a list of {dim} finite numbers "
                         f"for a {ts.kind} track")
             ok = False

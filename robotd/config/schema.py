@@ -158,7 +158,7 @@ class ComplianceSpec:
 class StartSpec:
     ramp_velocity: float = spec(0.5, unit="rad/s", gt=0,
                                 doc="joint speed of the ramp from the present to the initial pose")
-    ramp_timeout: float = spec(20.0, unit="s", gt=0, doc="longest allowed start-up ramp")
+    ramp_timeout: float = spec(20.0, unit="s", gt=0, le=600, doc="longest allowed start-up ramp")
 
 
 @dataclass
@@ -167,7 +167,8 @@ class StopSpec:
     torque: Literal["off", "keep"] = spec("off", doc="torque after stopping")
     rest_posture: dict[str, float] | None = spec(None, unit="rad",
                                                  doc="joint → angle (default: nominal_posture)")
-    timeout: float = spec(10.0, unit="s", gt=0, doc="longest allowed stop")
+    timeout: float = spec(10.0, unit="s", gt=0, le=60,
+                          doc="longest allowed stop (under systemd, keep TimeoutStopSec above it)")
 
 
 @dataclass

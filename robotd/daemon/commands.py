@@ -12,12 +12,12 @@ Leaf module: imports nothing of robotd but the limits and the errors (robotctl i
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from robotd.errors import UserError
 from robotd.limits import LIMITS
+from robotd.schema import finite_number
 
 # JSON types of arguments and how the docs and errors say them.
 TYPES = {"string": "a string", "number": "a finite number", "integer": "an integer",
@@ -73,10 +73,10 @@ class Arg:
         elif self.type == "integer":
             ok = isinstance(value, int) and not isinstance(value, bool) and self._in_range(value)
         elif self.type == "number":
-            ok = _finite(value) and self._in_range(value)
+            ok = finite_number(value) and self._in_range(value)
         elif self.type == "numbers":
             ok = (isinstance(value, list) and 1 <= len(value) <= LIMITS.request_list_items
-                  and all(_finite(x) for x in value))
+                  and all(finite_number(x) for x in value))
         elif self.type == "strings":
             ok = (isinstance(value, list) and 1 <= len(value) <= LIMITS.request_list_items
                   and all(isinstance(x, str) and "\x00" not in x for x in value))
@@ -118,13 +118,6 @@ class Request:
         return self.command.name
 
 
-def _finite(value: object) -> bool:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        return False
-    try:
-        return math.isfinite(value)
-    except OverflowError:  # an integer beyond any float
-        return False
 
 
 def _teach_check(args: dict) -> str | None:
