@@ -119,7 +119,9 @@ def test_the_ghost_is_the_same_tracks_without_consistency():
     human = load_robot(CONFIGS / "human34.yaml")
     ch = load_choreography(CONFIGS / "choreography" / "human34_reach.yaml", human)
     ch.balance = False
-    live = LiveSolver(human, ch, SolverParams.from_robot(human))
+    # a View after every step (publish_hz): the view read is the last step's, never one the
+    # wall-clock rate limit held back (under a hog it was steps behind, and had leaned less)
+    live = LiveSolver(human, ch, SolverParams.from_robot(human), publish_hz=math.inf)
     assert live.ghost is not None and not live.ghost.params.consistency
     assert live.motion.params.consistency
     for _ in range(int(1.6 / live.params.dt)):
