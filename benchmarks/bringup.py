@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
 import signal
 import subprocess
@@ -30,6 +29,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from loop import niceness  # noqa: E402  (benchmarks/loop.py)
+
 ANNOUNCED = re.compile(r"loop rate ([\d.]+) Hz")
 ENDED = re.compile(r": ([\d.]+) s of choreography in ([\d.]+) s of clock time, (\d+) ticks "
                    r"\(([\d.]+) Hz; (\d+) overruns, (\d+) ms lost")
@@ -66,11 +68,7 @@ def _ports(mock: subprocess.Popen, buses: int) -> list[str]:
 def one_run(config: Path, buses: int, choreo: Path, duration: float, timeout: float,
             tmp: Path, trace: bool = False, nice: int = 0) -> Run:
     extra = ["--trace", str(tmp / "trace.jsonl")] if trace else []
-
-    def niced() -> None:
-        if nice:
-            os.nice(nice)
-
+    niced = niceness(nice)
     mock = subprocess.Popen([sys.executable, "-m", "robotd", "mockbus", "--config", str(config),
                              *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,

@@ -28,6 +28,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import IO
 
@@ -74,16 +75,18 @@ def robot_file(solver: str, read_every: int = 1, baudrate: int | None = None) ->
     return text
 
 
+def niceness(nice: int) -> Callable[[], None] | None:
+    """A child's `preexec_fn` that sets its niceness (None: left as it is)."""
+    return (lambda: os.nice(nice)) if nice else None
+
+
 def start(config: Path, tmp: Path, choreography: Path, rate: float,
           *mock_args: str, nice: int = 0) -> tuple[subprocess.Popen, subprocess.Popen, IO[str]]:
     """`robotd mockbus` for `config` (with `mock_args`) and `robotd run` on its pty at `rate`,
     its socket tmp/robotd.sock and its stderr tmp/robotd.err (`last_error`): (mock, daemon,
     that file). `nice`: both processes' niceness (systemd/robotd.service: Nice=-10; below 0
     needs root)."""
-    def niced() -> None:
-        if nice:
-            os.nice(nice)
-
+    niced = niceness(nice)
     mock = subprocess.Popen([sys.executable, "-m", "robotd", "mockbus", "--config", str(config),
                              *mock_args], stdout=subprocess.PIPE, text=True, preexec_fn=niced)
     pty = mock.stdout.readline().strip()

@@ -28,16 +28,6 @@ class _Invalid:
 INVALID: Any = _Invalid()
 
 
-def finite_number(x: object) -> bool:
-    """A finite number: an int or a float, not a bool (an integer beyond any float is not)."""
-    if isinstance(x, bool) or not isinstance(x, int | float):
-        return False
-    try:
-        return math.isfinite(x)
-    except OverflowError:
-        return False
-
-
 def spec(default: Any = MISSING, *, doc: str, unit: str = "", ge: float | None = None,
          gt: float | None = None, le: float | None = None, lt: float | None = None,
          min_len: int | None = None, max_len: int | None = None, max_len_name: str = "",

@@ -14,7 +14,8 @@ from robotd.config.schema import GainSpec
 from robotd.limits import LIMITS
 from robotd.model.robot import Robot, frame_names
 from robotd.names import did_you_mean, expected_name
-from robotd.schema import INVALID, finite_number, key_names, parse
+from robotd.numbers import finite_number
+from robotd.schema import INVALID, key_names, parse
 from robotd.yamlio import Kind, Source, load_yaml
 
 if TYPE_CHECKING:  # the solver (and scipy) are imported once a file has passed its checks

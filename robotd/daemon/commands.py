@@ -6,7 +6,8 @@ A request is one JSON object on one line: {"cmd": NAME, ARG: VALUE, …}. `valid
 decoded object into a `Request` or raises `RequestError` with one line naming the command, the
 key, what is allowed and the value given.
 
-Leaf module: imports nothing of robotd but the limits and the errors (robotctl imports it).
+Leaf module: imports nothing of robotd but the limits, the errors and `numbers` (robotctl
+imports it).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from dataclasses import dataclass
 
 from robotd.errors import UserError
 from robotd.limits import LIMITS
-from robotd.schema import finite_number
+from robotd.numbers import finite_number
 
 # JSON types of arguments and how the docs and errors say them.
 TYPES = {"string": "a string", "number": "a finite number", "integer": "an integer",
@@ -116,8 +117,6 @@ class Request:
     @property
     def name(self) -> str:
         return self.command.name
-
-
 
 
 def _teach_check(args: dict) -> str | None:
