@@ -108,8 +108,9 @@ def test_high_priority_rows_are_met_exactly(robots):
         kin = motion.ws.kin.update(q, v)
         strict = list(motion.contacts.values()) + [x for x in motion.tracks
                                                    if x.priority == "high"]
-        for row in strict:
-            jac, rhs, _ = row.row(kin, t)
+        for row in strict:  # the contacts' rows as the solve stacks them for this step
+            jac, rhs, _ = (row.row(kin, t, motion.params.dt) if row in motion.contacts.values()
+                           else row.row(kin, t))
             assert np.abs(jac @ tick.solution.a - rhs).max() < 1e-8, row.name
 
 

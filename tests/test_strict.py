@@ -56,6 +56,23 @@ def test_poppy_two_hand_punch_at_200_hz_keeps_the_soles():
     assert audit.held <= audit.ticks // 4, audit.lines()
 
 
+@pytest.mark.parametrize("config,choreography,rate", [
+    ("op3.yaml", "op3_sway.yaml", 500), ("op3.yaml", "op3_reach.yaml", 200),
+    ("poppy_humanoid.yaml", "poppy_reach.yaml", 100), ("op3.yaml", "op3_fast_rock.yaml", 200)])
+def test_late_ticks_keep_the_soles_and_never_hold(config, choreography, rate):
+    """A loop held up by a busy machine steps over the time that passed (1–4 periods, as the
+    daemon does after an overrun): the contact rows take that step's own gains, so the soles
+    stay put and the motion goes on (with the period's gains a step of two periods or more
+    overshoots: the sole's velocity grows tick by tick, the check fails and the plan holds)."""
+    r = robot(config)
+    path = CONFIGS / "choreography" / choreography
+    late = np.random.default_rng(7).choice([1.0, 1.0, 1.0, 1.3, 2.0, 2.7, 4.0], 400)
+    params = SolverParams.from_robot(r, rate)
+    audit = run(r, load_choreography(path, r), params, late=late.tolist())
+    assert_strict(audit, f"{choreography} at {rate} Hz, late ticks")
+    assert audit.held == 0, audit.lines()
+
+
 def test_op3_far_com_target_relative_every_tick_valid():
     """com_xy from [0, 0] to [0.3, 0] over 1 s (relative): held inside the support, every tick
     integrated is valid."""

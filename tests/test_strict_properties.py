@@ -1,5 +1,6 @@
 """Property: whatever the targets (far, fast, absolute or relative, from a file or live, of any
-priority) on every shipped robot at 50–500 Hz, every integrated tick is valid, every active
+priority) on every shipped robot at 50–500 Hz, on time or with late ticks (a loop held up by a
+busy machine steps over the time that passed), every integrated tick is valid, every active
 contact frame stays within 0.5 mm of where it was placed and the integrator's clamp never acts
 on a contact's chain."""
 
@@ -59,12 +60,18 @@ def targets(draw):
     angle = draw(st.floats(0.0, 2 * np.pi))
     up = draw(st.floats(-0.1, 0.1)) if part != "com" else 0.0
     offset = [reach * float(np.cos(angle)), reach * float(np.sin(angle)), up]
-    return dict(robot=name, part=part, offset=offset,
+    case = dict(robot=name, part=part, offset=offset,
                 rate=draw(st.integers(50, 500)),
                 duration=draw(st.sampled_from([0.1, 0.2, 0.4])),
                 absolute=draw(st.booleans()),
                 live=draw(st.booleans()),
-                high=part != "com" and draw(st.booleans()))
+                high=part != "com" and draw(st.booleans()),
+                # each tick's step in periods, in turn (empty: every tick on time), a late
+                # tick's step at most 20 ms (the slowest rate's own period)
+                late=tuple(draw(st.lists(st.sampled_from([1.0, 1.0, 1.5, 2.0, 3.0, 5.0]),
+                                         max_size=5))))
+    case["late"] = tuple(min(k, max(1.0, 0.02 * case["rate"])) for k in case["late"])
+    return case
 
 
 def _track(case: dict, frame: str) -> tuple[str, dict, list[float], list[float]]:
@@ -101,5 +108,5 @@ def test_every_integrated_tick_keeps_the_strict_constraints(case, tmp_path_facto
     choreo = load_choreography(path, r)
     params = SolverParams.from_robot(r, case["rate"])
     audit = run(r, choreo, params, duration=min(2 * d + 0.15, 0.6) if not live else
-                min(d + 0.2, 0.6), live=live)
+                min(d + 0.2, 0.6), live=live, late=case["late"])
     assert_strict(audit, str(case))

@@ -182,7 +182,7 @@ class Motion:
         self.t = 0.0
         self._active: tuple[tuple[int, int], ...] = ()  # the joint-range rows of the last tick
         g = robot.config.control.gains.contact
-        self._contact_gains = ContactTrack.discrete_gains(Gains(g.kp, g.kd), params.dt)
+        self._contact_gains = Gains(g.kp, g.kd)  # the solver's rows: at least 1/dt², 1/dt
         self.tracks = list(choreography.tracks)
         if choreography.balance:
             self.tracks += default_tracks(robot, self.tracks)

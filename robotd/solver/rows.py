@@ -83,6 +83,9 @@ class RowStack:
         self.names = [t.name for t in self.items]
         self.kp = np.repeat([float(t.gains.kp) for t in self.items], sizes)
         self.kd = np.repeat([float(t.gains.kd) for t in self.items], sizes)
+        # the contacts' configured gains; their rows' own follow each step's dt (`for_step`)
+        self._contact_gains = (self.kp[:self.m_contacts].copy(), self.kd[:self.m_contacts].copy())
+        self._step: float | None = None
         weights = np.repeat([1.0] * len(levels[0]) + [float(t.weight) for t in self.items[
             len(levels[0]):]], sizes)
         self.weights = None if np.all(weights == 1.0) else weights
@@ -139,6 +142,20 @@ class RowStack:
             names.append(t.name)
         mask.flags.writeable = False
         return Yielding(mask, tuple(names))
+
+    def for_step(self, dt: float) -> None:
+        """The contact rows' gains for a step of `dt`: at least K_p = 1/dt², K_d = 1/dt, the
+        configured ones when stiffer (`ContactTrack`). With the step's own dt the rows put a
+        sole back where it was anchored after the integrator's step, whatever the step; gains
+        of a shorter step than the one integrated overshoot (K_d dt > 2: the sole's velocity
+        grows tick by tick), so a late tick's longer step needs its own."""
+        if dt == self._step:
+            return
+        kp, kd = self._contact_gains
+        mc = self.m_contacts
+        np.maximum(kp, 1.0 / (dt * dt), out=self.kp[:mc])
+        np.maximum(kd, 1.0 / dt, out=self.kd[:mc])
+        self._step = dt
 
     @staticmethod
     def signature_of(tracks: Sequence[Track]) -> list[tuple]:

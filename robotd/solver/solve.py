@@ -139,6 +139,7 @@ def solve(ws: Workspace, state: State, tracks: Sequence[Track],
     # CoM targets held where the CoM can rest: the ZMP's region (zmp_margin inside the polygon)
     # less the capture point's margin.
     held_in = balancing and params.com_in_support
+    stack.for_step(params.dt)
     jac, rhs, errors = stack.assemble(
         kin, t, v, support=polygon if held_in else None,
         margin=params.zmp_margin + params.capture_margin,

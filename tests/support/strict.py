@@ -37,19 +37,23 @@ def write_choreography(path: Path, tracks: dict, hold: float = 0.3, **extra) -> 
 
 
 def run(robot: Robot, choreography: Choreography, params: SolverParams,
-        duration: float | None = None, live: Sequence[LiveTarget] = ()) -> StrictAudit:
+        duration: float | None = None, live: Sequence[LiveTarget] = (),
+        late: Sequence[float] = ()) -> StrictAudit:
     """The motion planned as `robotd generate` and the daemon do, live targets sent on the way,
-    every tick audited."""
+    every tick audited. `late`: each tick's step in periods, in turn (a loop held up by a busy
+    machine steps over the time that passed: 2 after a skipped period); 1 throughout when empty."""
     motion = Motion(robot, choreography, params)
     audit = StrictAudit()
     pending = sorted(live, key=lambda x: x.t)
-    ticks = int(round((duration if duration is not None else choreography.duration)
-                      / params.dt))
-    for _ in range(ticks):
+    end = duration if duration is not None else choreography.duration
+    k = 0
+    while motion.t < end - 0.5 * params.dt:
         while pending and pending[0].t <= motion.t + 1e-12:
             x = pending.pop(0)
             motion.set_target(x.track, x.value, x.duration)
-        audit.add(motion, motion.step())
+        step = late[k % len(late)] * params.dt if late else None
+        audit.add(motion, motion.step(step))
+        k += 1
     return audit
 
 

@@ -61,6 +61,8 @@ RowStack::RowStack(int nv, const std::vector<std::shared_ptr<ContactTrack>>& con
   }
   weighted_ = (weights_.array() != 1.0).any();
   drift_scaled_ = (drift_scale_.array() != 1.0).any();
+  contact_kp_ = kp_.head(m_contacts);
+  contact_kd_ = kd_.head(m_contacts);
   for (int everything = 0; everything < 2; ++everything) {
     yield_mask[everything] = VectorXd::Zero(m);
     for (size_t k = 0; k < items_.size(); ++k) {
@@ -70,6 +72,13 @@ RowStack::RowStack(int nv, const std::vector<std::shared_ptr<ContactTrack>>& con
     }
   }
   errors.assign(items_.size(), 0.0);
+}
+
+void RowStack::for_step(double dt) {
+  if (dt == step_) return;
+  kp_.head(m_contacts) = contact_kp_.cwiseMax(1.0 / (dt * dt));
+  kd_.head(m_contacts) = contact_kd_.cwiseMax(1.0 / dt);
+  step_ = dt;
 }
 
 void RowStack::assemble(Kinematics& kin, double t, const VectorXd& v, const Polygon* support,

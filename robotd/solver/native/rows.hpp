@@ -22,6 +22,10 @@ class RowStack {
   void assemble(Kinematics& kin, double t, const VectorXd& v, const Polygon* support,
                 double margin);
 
+  // The contact rows' gains for a step of dt: at least K_p = 1/dt², K_d = 1/dt, the
+  // configured ones when stiffer (mirrors RowStack.for_step).
+  void for_step(double dt);
+
   const MatrixXd& wjac() const { return weighted_ ? wjac_ : jac_; }
   Eigen::Index m_strict = 0, m_low = 0, m_post = 0;
   Eigen::Index m_contacts = 0;  // the first rows: the contacts'
@@ -39,6 +43,8 @@ class RowStack {
   std::vector<Eigen::Index> start_;
   MatrixXd jac_, wjac_;
   VectorXd error_, drift_, kp_, kd_, weights_, report_mask_, drift_scale_;
+  VectorXd contact_kp_, contact_kd_;  // the contacts' configured gains
+  double step_ = -1.0;                // the dt the contact rows' gains are for
   bool weighted_ = false, has_report_mask_ = false, drift_scaled_ = false;
   std::vector<Eigen::Index> g_start_, g_end_;
   std::vector<double> g_limit_;

@@ -588,6 +588,7 @@ Solution Solver::solve(double t, const VectorXd& q, const VectorXd& v, const War
   }
   Polygon polygon = hull_.polygon(hull_key_, corners);
   const bool balancing = joints_.free && !contacts_.empty() && params.consistency;
+  stack_->for_step(params.dt);
   stack_->assemble(kin_, t, v, balancing && params.com_in_support ? &polygon : nullptr,
                    params.zmp_margin + params.capture_margin);
   Problem pb{&params, &q, &v, joint_box(q, v, params), std::nullopt};

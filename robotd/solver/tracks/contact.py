@@ -10,6 +10,7 @@ import pinocchio as pin
 
 from robotd.model.robot import Contact
 from robotd.solver.kinematics import Kinematics
+from robotd.solver.rows import RowStack
 from robotd.solver.split import ContactSplit
 from robotd.solver.tracks.base import Gains
 from robotd.solver.tracks.frame import FrameTrack
@@ -24,10 +25,12 @@ class ContactTrack(FrameTrack):
     kind = "contact"
     max_error = 0.01  # m and rad: a drifted foot is pulled back gently
     report_rows = (0, 3)  # the drift of the sole frame's position
-    # With K_d = 1/dt and K_p = 1/dt² (`discrete_gains`), J θ̈ = K_p e − K_d J v − ½ J̇v puts the
-    # sole where it was anchored after the integrator's step v' = v + θ̈ dt, q' = q ⊕ v' dt,
-    # to O(dt³): x' − x = J v' dt + ½ J̇v dt² = K_p e dt² (the continuous-time row, − J̇v, leaves
-    # −½ J̇v dt² a tick, always the same way while the body turns: a sole creeps).
+    # With K_d = 1/dt and K_p = 1/dt² for the tick's step dt (`RowStack.for_step`: at least
+    # those, the configured gains when stiffer), J θ̈ = K_p e − K_d J v − ½ J̇v puts the sole
+    # where it was anchored after the integrator's step v' = v + θ̈ dt, q' = q ⊕ v' dt, to
+    # O(dt³): x' − x = J v' dt + ½ J̇v dt² = K_p e dt² (the continuous-time row, − J̇v, leaves
+    # −½ J̇v dt² a tick, always the same way while the body turns: a sole creeps). `gains` are
+    # the configured ones.
     drift_scale = 0.5
 
     def __init__(self, contact: Contact, reference: pin.SE3, gains: Gains):
@@ -39,16 +42,19 @@ class ContactTrack(FrameTrack):
         self._ref_p = reference.translation.copy()
         self._ref_r = reference.rotation.copy()
 
-    @staticmethod
-    def discrete_gains(gains: Gains, dt: float) -> Gains:
-        """The contact rows' gains for a tick dt: at least K_p = 1/dt², K_d = 1/dt, which
-        take a sole's position error and velocity out in one tick (the configured gains when
-        stiffer)."""
-        return Gains(max(gains.kp, 1.0 / (dt * dt)), max(gains.kd, 1.0 / dt))
-
     @classmethod
     def at_current_pose(cls, contact: Contact, kin: Kinematics, gains: Gains) -> ContactTrack:
         return cls(contact, pin.SE3(kin.placement(contact.frame_id)), gains)
+
+    def row(self, kin: Kinematics, t: float, dt: float | None = None
+            ) -> tuple[np.ndarray, np.ndarray, float]:
+        """(J, r̈_ref − J̇v, |drift|) of this contact alone, as the solve stacks it for a step
+        of `dt` (its gains at least 1/dt², 1/dt); the configured gains when None."""
+        stack = RowStack(kin.model.nv, [self], [])
+        if dt is not None:
+            stack.for_step(dt)
+        jac, rhs, errors = stack.assemble(kin, t, kin.v, weighted=False)
+        return jac, rhs, errors[self.name]
 
     def compute_value(self, kin: Kinematics) -> np.ndarray:
         return kin.placement(self.frame_id).homogeneous
