@@ -13,7 +13,8 @@ Prints one JSON line: {"solver", "publish_rate_hz", "dds": {"joint_states_hz",
 "latency_p99_periods", "flood": {"quiet_overruns_per_1000", "control_overruns_per_1000",
 "flood_overruns_per_1000", "flood_hz"}}, "zenoh": {"joint_states_hz", "joint_states_error_percent",
 "diagnostics_hz"}}; with --markdown a table.
-Usage: ros2.py [SECONDS] [--rate HZ] [--solver native|python] [--markdown]
+Usage: ros2.py [SECONDS] [--rate HZ] [--solver native|python] [--bridge-nice N] [--daemon-nice N]
+[--markdown]
 """
 
 from __future__ import annotations
@@ -59,17 +60,18 @@ def wait_running(sock: Path, tmp: Path) -> None:
     raise loop_bench.StartupError(f"robotd did not get to running: {loop_bench.last_error(tmp)}")
 
 
-def daemon(tmp: Path, solver: str, network: str = ""):
+def daemon(tmp: Path, solver: str, network: str = "", nice: int = 0):
     """OP3 on the mock at 200 Hz, with the tests' reply window (0.5 s) and adapter latency
     (20 ms): on a shared machine the mock, in another process, may not run for a while, and
-    this benchmark is about the ROS 2 side, not the bus."""
+    this benchmark is about the ROS 2 side, not the bus. `nice`: the daemon's and the mock's
+    niceness (-10: as systemd/robotd.service runs the daemon)."""
     config = tmp / "op3.yaml"
     text = loop_bench.robot_file(solver)
     text = text.replace("start: {ramp_velocity: 0.5}", "start: {ramp_velocity: 2.0}\n  "
                         "fault: {reply_window: 0.5}").replace("latency_timer: 1\n",
                                                               "latency_timer: 20\n")
     config.write_text(text + network)
-    mock, proc, err = loop_bench.start(config, tmp, CHOREO, RATE)
+    mock, proc, err = loop_bench.start(config, tmp, CHOREO, RATE, nice=nice)
     try:
         wait_running(tmp / "robotd.sock", tmp)
     except BaseException:
@@ -78,7 +80,8 @@ def daemon(tmp: Path, solver: str, network: str = ""):
     return mock, proc, err
 
 
-def dds(seconds: float, rate: float, solver: str, bridge_nice: int = 0) -> dict:
+def dds(seconds: float, rate: float, solver: str, bridge_nice: int = 0,
+        daemon_nice: int = 0) -> dict:
     env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.update(env)
@@ -88,7 +91,7 @@ def dds(seconds: float, rate: float, solver: str, bridge_nice: int = 0) -> dict:
 
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        mock, proc, err = daemon(tmp, solver)
+        mock, proc, err = daemon(tmp, solver, nice=daemon_nice)
         bridge = subprocess.Popen([sys.executable, "-m", "robotd", "ros2", "--attach",
                                    str(tmp / "robotd.sock"), "--rate", str(rate)], env=env,
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
@@ -258,13 +261,16 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--bridge-nice", type=int, default=0,
                     help="the bridge's niceness above this process's (10: below the loop, as "
                          "deployed; 0: the same)")
+    ap.add_argument("--daemon-nice", type=int, default=0,
+                    help="the daemon's niceness (-10: as systemd/robotd.service runs it; "
+                         "needs root)")
     ap.add_argument("--markdown", action="store_true")
     args = ap.parse_args(argv)
     solver = args.solver or ("native" if loop_bench.native_available() else "python")
     out = {"solver": solver, "publish_rate_hz": args.rate,
            "zenoh": zenoh_node(args.seconds, args.rate, solver),
-           "bridge_nice": args.bridge_nice,
-           "dds": dds(args.seconds, args.rate, solver, args.bridge_nice)}
+           "bridge_nice": args.bridge_nice, "daemon_nice": args.daemon_nice,
+           "dds": dds(args.seconds, args.rate, solver, args.bridge_nice, args.daemon_nice)}
     if args.markdown:
         print(markdown(out))
     return out
