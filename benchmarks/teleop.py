@@ -44,9 +44,10 @@ def one_run(tmp: Path, duration: float) -> dict:
     twin = Twin(follower, leader)
     lead = twin.angles(answers(s.leader, twin.present)[-1][1])
     rest = twin.angles(answers(s.follower, twin.present)[-1][1], lead=False)
-    lat = latencies(s, twin)
+    lat = latencies(s, twin, 1 / 200)  # the arm configs' rate
     clean = s.code == 0 and "fault" not in s.log.lower() and "ERROR" not in s.log
-    return {"clean": clean, "latency_ticks": lat,
+    return {"clean": clean, "latency_ticks": [x.ticks for x in lat if x.paced <= 1],
+            "paced_over_ticks": [x.ticks - x.paced for x in lat if x.paced > 1],
             "rest_error": np.abs(rest - lead).tolist(),
             "joints": [b.name for _, b in twin.pairs]}
 
@@ -78,12 +79,15 @@ def main() -> int:
             runs.append(one_run(Path(tmp) / f"run{k}", args.duration))
         silent = silent_run(Path(tmp) / "silent")
     lat = np.array([x for r in runs for x in r["latency_ticks"]])
+    paced = np.array([x for r in runs for x in r["paced_over_ticks"]])
     rest = np.max([r["rest_error"] for r in runs], axis=0)
     result = {"runs": len(runs), "clean": sum(r["clean"] for r in runs),
               "latency_samples": int(lat.size),
               "latency_p50_ticks": float(np.percentile(lat, 50)) if lat.size else None,
               "latency_p99_ticks": float(np.percentile(lat, 99)) if lat.size else None,
               "latency_max_ticks": int(lat.max()) if lat.size else None,
+              "paced_samples": int(paced.size),
+              "paced_over_max_ticks": int(paced.max()) if paced.size else None,
               "rest_error": dict(zip(runs[0]["joints"], rest.tolist(), strict=True)),
               "silent_leader": silent}
     if not args.markdown:
@@ -94,6 +98,8 @@ def main() -> int:
     print(f"| leader-read → follower-goal latency, p50 · p99 · max ({lat.size} readings that "
           f"moved a joint) | {result['latency_p50_ticks']:g} · "
           f"{result['latency_p99_ticks']:g} · {result['latency_max_ticks']} ticks |")
+    print(f"| readings a joint's speed limit paces ({paced.size}): ticks beyond the pacing, "
+          f"at most | {result['paced_over_max_ticks']} |")
     for name, err in result["rest_error"].items():
         unit, f = ("mm", 1e3) if name.startswith("gripper") else ("mrad", 1e3)
         print(f"| at rest, follower − leader, {name} | {f * err:.3f} {unit} |")

@@ -9,7 +9,7 @@ import pytest
 
 from tests.conftest import run_robotd
 from tests.support.arm_mock import omx_config
-from tests.support.goal_speed import fastest
+from tests.support.goal_speed import travel_excess
 from tests.support.teleop import Twin, answers, goal_writes, latencies, run_teleop
 
 HOLD_AT_STOP = "  stop: {action: hold, torque: keep}\n"
@@ -25,11 +25,12 @@ def arms(tmp_path):
 
 def test_the_follower_follows_the_leader_to_within_a_milliradian(tmp_path, arms):
     follower, leader = arms
-    # a person moves the leader's shoulder, elbow and gripper (from the leader's torque-off on
-    # connection: its shoulder before the follower runs, elbow and gripper while it does)
-    s = run_teleop(tmp_path, follower, leader, 5.0,  # the elbow and gripper moved 3.5 s in:
-                   hand=("--hand", "12:1500:+0", "--hand", "13:2400:+3.5",  # after a slow
-                         "--hand", "15:1900:+3.5"))  # start-up of the follower too
+    # a person moves the leader's shoulder from the leader's torque-off on connection (before
+    # the follower runs), then its elbow, base and gripper in turn once the follower's loop
+    # reads it (@: however long the follower's start-up took), ~2 s of motion at 1 rad/s
+    s = run_teleop(tmp_path, follower, leader, 4.5,
+                   hand=("--hand", "12:1500:+0", "--hand", "13:2400:@0.5",
+                         "--hand", "11:2700:@1.2", "--hand", "15:1900:@2.4"))
     assert s.code == 0, s.log
     assert "ERROR" not in s.log and "fault" not in s.log.lower(), s.log
     assert "the follower follows joint1, joint2, joint3, joint4, gripper_left_joint" in s.log
@@ -41,16 +42,23 @@ def test_the_follower_follows_the_leader_to_within_a_milliradian(tmp_path, arms)
     rest = twin.angles(answers(s.follower, twin.present)[-1][1], lead=False)
     assert np.abs(rest - lead).max() < 1e-3, (rest, lead)
     assert lead[1] == pytest.approx((1500 - 2048) / 651.9, abs=2e-3)  # the hand's pose
-    lat = latencies(s, twin)
-    # in ticks made (not wall time): the goal of the tick that read the leader, or the next; a
-    # reading that lands in the follower's start-up ramp waits for it (seen: 5 ticks, once)
-    assert len(lat) > 20 and np.percentile(lat, 99) <= 2, lat
-    # goals never jump: at most a joint's speed limit (4.82 rad/s, 651.9 ticks/rad) over the time
-    # that passed (a tick the loop was held up for is made up on the next: same speed)
+    lat = latencies(s, twin, 0.005)  # 200 Hz
+    # in ticks made (not wall time): the goal of the tick that read the leader, or the next, for
+    # a reading the follower's speed limits let it take in one tick; one that needs more (the
+    # leader stepped further, e.g. its mock held up by a busy machine) within 2 of the pacing
+    direct = [x.ticks for x in lat if x.paced <= 1]
+    assert len(direct) > 20 and np.percentile(direct, 99) <= 2, (len(direct),
+                                                                 sorted(direct)[-10:])
+    assert all(x.ticks <= x.paced + 2 for x in lat if x.paced > 1), lat
+    # goals never jump: over any run of writes, no more than a joint's speed limit (4.82 rad/s,
+    # 651.9 ticks/rad) over the time that passed (a tick the loop was held up for is made up
+    # on the next: same speed), give or take what the mock's reading lag (a period, 5 ms) and
+    # the rounding to ticks add
     writes = goal_writes(s.follower, twin.goal)
     goals = [[w[j.id] for _, j in twin.pairs] for _, w in writes]
-    speed = fastest([t for t, _ in writes], goals, 0.005)  # ticks/s; 200 Hz
-    assert speed <= 4.82 * 651.9 * 1.02 + 1 / 0.01, speed
+    speed = 4.82 * 651.9  # ticks/s
+    excess = travel_excess([t for t, _ in writes], goals, speed)
+    assert excess <= speed * 0.005 + 2, excess
 
 
 def test_a_silent_leader_holds_the_follower(tmp_path, arms):

@@ -569,11 +569,12 @@ def _add_mockbus(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--short-reads", type=float, default=0.0, metavar="P",
                    help="each reply loses a random tail with probability P until the first "
                         "torque-on (start-up robustness)")
-    p.add_argument("--hand", action="append", default=[], metavar="ID:TICKS[:[+]START]",
+    p.add_argument("--hand", action="append", default=[], metavar="ID:TICKS[:[+|@]START]",
                    help="teach by hand: once servo ID's torque was on (or from START s on, "
                         "+START: after its first Torque Enable write, on or off: a leader arm "
-                        "that is never torqued), whenever it is off a person moves it to TICKS "
-                        "(at 1 rad/s)")
+                        "that is never torqued; @START: after the host's first group read of "
+                        "it: a leader, once its follower's loop reads it), whenever it is off a "
+                        "person moves it to TICKS (at 1 rad/s)")
     p.add_argument("--grip", action="append", default=[], metavar="ID:TICKS",
                    help="an object at TICKS that servo ID's shaft cannot pass (a gripper closing "
                         "on it): blocked there, its current rises to its Goal Current "

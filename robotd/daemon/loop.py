@@ -24,6 +24,7 @@ step, the recordings' losses, the progress of the choreography).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import gc
 import logging
 import queue
@@ -438,8 +439,12 @@ class Daemon:
         self.corrected += sol.corrected
         self.invalid += not sol.valid
         goals = tick.goal[self.servo_k]
-        for shape in self.hooks.shape_goals:  # the leader's joints (leader–follower)
-            goals = shape(goals)
+        if self.hooks.shape_goals:
+            for shape in self.hooks.shape_goals:  # the leader's joints (leader–follower)
+                goals = shape(goals)
+            sent = tick.goal.copy()  # the tick as the hooks see it: the goals as sent
+            sent[self.servo_k] = goals
+            tick = dataclasses.replace(tick, goal=sent)
         self.torques = tick.torque[self.servo_k]
         self.planned = tick.q[self.idx_q]
         if not (np.all(np.isfinite(sol.a)) and np.all(np.isfinite(goals))):

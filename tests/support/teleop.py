@@ -112,6 +112,7 @@ class Twin:
         self.follow = JointTicks([servo_joint(b) for _, b in self.pairs])
         self.lower = np.array([b.lower for _, b in self.pairs])
         self.upper = np.array([b.upper for _, b in self.pairs])
+        self.speed = np.array([b.max_velocity for _, b in self.pairs])  # rad/s, the follower's
         servo = self.pairs[0][1].servo
         self.present = servo.item("present_position").address
         self.goal = servo.item("goal_position").address
@@ -127,9 +128,20 @@ class Twin:
                                                   strict=True)}
 
 
-def latencies(s: Session, twin: Twin) -> list[int]:
+@dataclass(frozen=True)
+class Latency:
+    """One leader reading that moved a joint, as the follower took it."""
+
+    ticks: int  # follower goal writes after the read until the one carrying it (0: that tick's)
+    paced: int  # periods the follower's speed limit needs for that step (≤ 1: followed at once)
+
+
+def latencies(s: Session, twin: Twin, period: float) -> list[Latency]:
     """For each leader reading that moved a joint: how many follower goal writes after the
-    read the one carrying it came (0: the write of the same tick)."""
+    read the one carrying it came, and how many periods the follower's speed limits need to get
+    there from the goal it had (a person who moved the leader faster than the follower's joints
+    can go, or a leader mock held up by the machine and then stepped at once, is followed at
+    the speed limit: those ticks are pacing, not latency)."""
     reads = answers(s.leader, twin.present)
     writes = goal_writes(s.follower, twin.goal)
     times = np.array([t for t, _ in writes])
@@ -141,8 +153,13 @@ def latencies(s: Session, twin: Twin) -> list[int]:
         want = twin.goal_ticks(now)
         followers = [b.id for a, b in twin.pairs if a.id in moved]
         first = int(np.searchsorted(times, t))
+        if first == 0:
+            continue
+        step = np.abs(twin.angles(want, lead=False) - twin.angles(writes[first - 1][1], lead=False))
+        mask = np.array([b.id in followers for _, b in twin.pairs])
+        paced = int(np.ceil((step / (twin.speed * period))[mask].max() - 1e-9))
         for k in range(first, min(first + 50, len(writes))):
             if all(writes[k][1].get(i) == want[i] for i in followers):
-                out.append(k - first)
+                out.append(Latency(k - first, paced))
                 break
     return out

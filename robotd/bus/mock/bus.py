@@ -74,6 +74,8 @@ class MockBus(Protocol2, Protocol1):
                 start = self.faults.hand_from.get(dxl_id)
                 if dxl_id in self.faults.hand_after_torque:
                     self.servos[dxl_id].hand_after = start
+                elif dxl_id in self.faults.hand_after_read:
+                    self.servos[dxl_id].hand_after_read = start
                 elif start is not None:
                     self.servos[dxl_id].hand_from = self.t0 + start
         for dxl_id, ticks in self.faults.grip.items():

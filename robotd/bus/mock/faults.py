@@ -42,6 +42,8 @@ class Faults:
     hand_from: dict[int, float] = field(default_factory=dict)
     hand_after_torque: set[int] = field(default_factory=set)  # … counted from the first
     # Torque Enable write (on or off) it receives
+    hand_after_read: set[int] = field(default_factory=set)  # … or from the host's first group
+    # read of it (`--hand ID:TICKS:@START`)
     # id → ticks: an object the servo's shaft cannot pass (a gripper closing on it), see
     # `VirtualServo.obstacle`
     grip: dict[int, float] = field(default_factory=dict)

@@ -157,6 +157,7 @@ class Protocol2:
         """Sync/bulk read: each servo answers with its own status packet, in the order asked,
         after the one before it; a silent servo is skipped (the others still answer)."""
         out, values = [], {}
+        self._read_by_group(reqs)
         for sid, addr, length in reqs:
             servo = self._live(sid, t)
             if servo is not None:
@@ -165,6 +166,14 @@ class Protocol2:
                 out.append(self._status(servo, err, data))
         self._log_answers(reqs, values)
         return out
+
+    def _read_by_group(self, reqs: list[tuple[int, int, int]]) -> None:
+        """A servo whose hand waits for the host's first group read of it (`--hand
+        ID:TICKS:@START`: a leader arm, moved once its follower's loop reads it) starts now."""
+        for sid, _, _ in reqs:
+            servo = self.servos.get(sid)
+            if servo is not None and servo.hand_after_read is not None and servo.hand_from is None:
+                servo.hand_from = self.clock() + servo.hand_after_read
 
     def _log_answers(self, reqs: list[tuple[int, int, int]], values: dict[int, bytes]) -> None:
         """The trace's record of what a group read answered: each servo's value (little-endian,
@@ -187,6 +196,7 @@ class Protocol2:
         field no longer matches — the host sees a corrupt or timed-out reply. Not byte-stuffed,
         as dynamixel_sdk's fast-read parser expects."""
         pieces, first, values = [], None, {}
+        self._read_by_group(reqs)
         for sid, addr, length in reqs:
             servo = self._live(sid, t)
             if servo is None:

@@ -120,11 +120,15 @@ def faults_from_args(args, servos: ServoMap) -> dict[str, Faults]:
         faults[bus].late_ping[int(parts[0])] = (parts[1] / 1e3,
                                                 int(parts[2]) if len(parts) == 3 else 1)
     for text in args.hand:
-        bus, rest, parts = target.servo_numbers(text, "--hand", "ID:TICKS[:[+]START]", (2, 3))
+        after_read = text.count(":@") == 1  # ID:TICKS:@START
+        bus, rest, parts = target.servo_numbers(text.replace(":@", ":"), "--hand",
+                                                "ID:TICKS[:[+|@]START]", (2, 3))
         faults[bus].hand[int(parts[0])] = parts[1]
         if len(parts) == 3:
             faults[bus].hand_from[int(parts[0])] = parts[2]
-            if _after_torque(rest, 2):
+            if after_read:
+                faults[bus].hand_after_read.add(int(parts[0]))
+            elif _after_torque(rest, 2):
                 faults[bus].hand_after_torque.add(int(parts[0]))
     for text in args.grip:
         bus, _, parts = target.servo_numbers(text, "--grip", "ID:TICKS", (2,))

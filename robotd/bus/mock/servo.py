@@ -44,6 +44,8 @@ class VirtualServo:
     hand_to: float | None = None
     hand_from: float | None = None  # … or from this time on [s], torque on before or not
     hand_after: float | None = None  # … or this long [s] after its first Torque Enable write
+    hand_after_read: float | None = None  # … or this long [s] after the host's first group
+    # read of it (a Sync, Fast Sync or Bulk Read: a follower's loop began reading its leader)
     was_on: bool = False  # the torque came on at least once
     # An object at these ticks (`Faults.grip`): the shaft stops there when its goal is beyond
     # it. Blocked, the current rises (CURRENT_TIME) to the Goal Current in current-based position
