@@ -218,3 +218,8 @@ control:
     r_el: 0.35
   start: {ramp_velocity: 0.5}
   stop: {action: rest, torque: off}
+
+# Teleoperation with the arm as leader (`robotd run --config op3.yaml --leader
+# open_manipulator_x.yaml`): the OP3 shares no joint with it, so the arm's tool leads: its
+# displacement, at half size (the OP3's arm is about half the arm's length), moves the right hand.
+leader: {track: r_hand, scale: 0.5}

@@ -457,8 +457,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     _check_rate_duration(args)
     if getattr(args, "record", None):
         check_output_file("--record", args.record)
-    if getattr(args, "leader_port", None) and not getattr(args, "leader", None):
-        raise UserError("--leader-port: only with --leader (the leader arm's config)")
+    for flag in ("leader_port", "leader_track"):
+        if getattr(args, flag, None) and not getattr(args, "leader", None):
+            raise UserError(f"--{flag.replace('_', '-')}: only with --leader (the leader arm's "
+                            "config)")
     return run(args)
 
 
@@ -495,9 +497,14 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--leader", metavar="LEADER_CONFIG",
                    help="teleoperation: a leader arm (its config), torque off and moved by "
                         "hand, read at the loop rate on its own bus; each follower joint follows "
-                        "the leader joint of the same name")
+                        "the leader joint of the same name, or, when none has a leader joint's "
+                        "name, the leader's tool moves a track of the follower (the follower "
+                        "config's leader: section)")
     p.add_argument("--leader-port", metavar="PATH",
                    help="the leader's serial port (default: its config's)")
+    p.add_argument("--leader-track", metavar="TRACK",
+                   help="the follower's track (or frame) the leader's tool moves, e.g. "
+                        "right_hand or r_hand (default: the follower config's leader.track)")
     p.set_defaults(func=cmd_run)
 
 

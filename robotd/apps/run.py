@@ -82,8 +82,9 @@ def run(args: argparse.Namespace) -> int:
     daemon = Daemon(robot, bus, choreo, args.rate, args.duration,
                     choreography_dir=choreography_dir, recording_dir=recording_dir)
     leader = None
-    if getattr(args, "leader", None):  # teleoperation: a leader arm's joints drive the goals
-        leader = attach_leader(daemon, args.leader, args.leader_port)
+    if getattr(args, "leader", None):  # teleoperation: a leader arm's joints or tool lead
+        leader = attach_leader(daemon, args.leader, args.leader_port,
+                               getattr(args, "leader_track", None))
     install_signal_handlers(daemon.request_stop)
     server = ControlServer(daemon, args.socket or robot.config.control.socket)
     server.start()

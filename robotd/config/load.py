@@ -53,6 +53,7 @@ def load_config(path: str | Path) -> LoadedConfig:
     _check_gains(loaded)
     _check_bus(loaded)
     _check_network(loaded)
+    _check_leader(loaded)
     for name, contact in cfg.contacts.items():
         poly = _contact_polygon(contact, ("contacts", name), src)
         if poly is not None:
@@ -304,6 +305,19 @@ def _check_network(loaded: LoadedConfig) -> None:
     """`network:` (endpoints, ROS names, security files): robotd.config.network."""
     if loaded.config.network is not None:
         check_network(loaded.config.network, loaded.src, loaded.base_dir)
+
+
+def _check_leader(loaded: LoadedConfig) -> None:
+    """`leader.axes`: each of the leader's axes x, y, z once (signed), so the mapping is a
+    rotation or a reflection of the leader's axes, never a projection."""
+    axes = getattr(loaded.config.leader, "axes", None)
+    if (isinstance(axes, list) and len(axes) == 3 and all(isinstance(a, str) for a in axes)
+            and not loaded.src.has_problem(("leader", "axes"))):
+        named = sorted(a.lstrip("-") for a in axes)
+        if named != ["x", "y", "z"]:
+            loaded.src.problem(("leader", "axes"), "each of the leader's axes once", list(axes),
+                               "x, y and z in some order, each with or without a minus sign "
+                               "(default [x, y, z])")
 
 
 def _contact_polygon(contact: ContactSpec, path: tuple, src: Source) -> np.ndarray | None:

@@ -346,6 +346,35 @@ class NetworkSpec:
 
 
 @dataclass
+class LeaderSpec:
+    follow: Literal["auto", "joints", "tool"] = spec(
+        "auto", doc="how this robot follows a leader arm (`robotd run --leader`): joints (each "
+                    "joint follows the leader joint of the same name), tool (the leader's tool "
+                    "moves `track`: the leader's tool pose, through the solver), auto (joints "
+                    "when a joint of this robot has the name of one of the leader's, else tool)")
+    tool: str = spec("tool", doc="tool following: the leader's tool frame (a frame or link of "
+                                 "the leader's config)")
+    track: str | None = spec(
+        None, doc="tool following: the track the leader's tool moves: a position or pose track "
+                  "of the choreography, or a frame of this robot (a position track of it is "
+                  "added, held where it starts); `--leader-track` overrides")
+    scale: float = spec(1.0, gt=0, le=100, doc="tool following: this robot's displacement per "
+                                               "metre of the leader tool's (e.g. the ratio of "
+                                               "the two arms' lengths)")
+    axes: list[Literal["x", "-x", "y", "-y", "z", "-z"]] = spec(
+        doc="tool following: the leader's axis (a sign, then x, y or z) each of this robot's "
+            "x, y and z moves with, both in their own base frames (x forward, z up)",
+        factory=lambda: ["x", "y", "z"], min_len=3, max_len=3)
+    max_speed: float = spec(0.5, unit="m/s", gt=0, le=10, doc="tool following: the fastest "
+                                                            "the track's target moves (a "
+                                                            "jumpy leader is paced)")
+    smoothing: float = spec(0.1, unit="s", gt=0, le=5, doc="tool following: each reading's "
+                                                          "target is reached over this long "
+                                                          "(minimum jerk, continuing from the "
+                                                          "last)")
+
+
+@dataclass
 class RobotConfig:
     name: str = spec(doc="robot name")
     model: ModelSpec = spec(doc="kinematics and inertia: `urdf` or inline `links`")
@@ -365,3 +394,5 @@ class RobotConfig:
                         factory=SimSpec)
     network: NetworkSpec = spec(doc="the zenoh / ROS 2 interface (off by default)",
                                 factory=NetworkSpec)
+    leader: LeaderSpec = spec(doc="teleoperation: how this robot follows a leader arm "
+                                  "(`robotd run --leader`)", factory=LeaderSpec)

@@ -14,12 +14,34 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
+from robotd.bus.base import BusError, Present
 from robotd.bus.goals import JointTicks
+from robotd.choreography import Choreography
+from robotd.daemon.parts.leader import ToolFollower
 from robotd.model import load_robot
 from robotd.model.servo_map import servo_joint
+from robotd.motion.motion import Motion, Tick
+from robotd.motion.teleop import follow_track
+from robotd.solver import SolverParams
+from tests.support.clocks import SetClock
+from tests.support.daemon import fast_config
 
 ROOT = Path(__file__).resolve().parents[2]
+# The dissimilar pair: the shipped OP3 config's leader section (its right hand follows the arm's
+# tool at half size).
+OP3_LEADER = "leader: {track: r_hand, scale: 0.5}\n"
+
+
+def op3_follower(tmp: Path, leader: str = OP3_LEADER) -> Path:
+    """The fast OP3 config (tests/support/daemon.py) in `tmp`, its `leader:` line replaced by
+    `leader` (a line of YAML)."""
+    path = fast_config(tmp)
+    text = path.read_text()
+    assert OP3_LEADER in text
+    path.write_text(text.replace(OP3_LEADER, leader))
+    return path
 
 
 @dataclass
@@ -46,9 +68,10 @@ def _events(path: Path) -> list[dict]:
 
 def run_teleop(tmp: Path, follower: Path, leader: Path, duration: float,
                hand: tuple[str, ...] = (), kill_leader_after: float | None = None,
-               timeout: float = 180) -> Session:
+               timeout: float = 180, run_args: tuple[str, ...] = ()) -> Session:
     """Both mocks, the follower daemon for `duration` s of its motion; `kill_leader_after`: the
-    leader mock is stopped (its pty gone: the leader silent) that long after the run began."""
+    leader mock is stopped (its pty gone: the leader silent) that long after the run began;
+    `run_args`: more arguments of `robotd run` (`--record FILE`: into `tmp`)."""
     lead_link, fol_link = tmp / "ttyLEADER", tmp / "ttyFOLLOWER"
     lead_trace, fol_trace = tmp / "leader.jsonl", tmp / "follower.jsonl"
     lead = _mock(leader, lead_link, lead_trace, list(hand))
@@ -61,7 +84,7 @@ def run_teleop(tmp: Path, follower: Path, leader: Path, duration: float,
             [sys.executable, "-m", "robotd", "run", "--config", str(follower), "--port",
              str(fol_link), "--leader", str(leader), "--leader-port", str(lead_link),
              "--socket", str(tmp / "robotd.sock"), "--recording-dir", str(tmp),
-             "--duration", str(duration)],
+             "--duration", str(duration), *run_args],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
 
         def reader() -> None:
@@ -146,3 +169,143 @@ def latencies(s: Session, twin: Twin) -> list[int]:
                 out.append(k - first)
                 break
     return out
+
+
+class LeaderTool:
+    """The leader's tool position from its mock's traced ticks, computed apart from robotd's
+    own code path: its servos' ticks to joint angles through its config, then
+    `pin.forwardKinematics` on the leader's URDF read by Pinocchio directly (its mimic joint
+    as a joint of its own, left at 0: it moves no tool), the tool frame's parent link."""
+
+    def __init__(self, leader: Path, tool_link: str = "end_effector_link"):
+        robot = load_robot(leader)
+        self.joints = [j for j in robot.joints if j.servo is not None]
+        self.ticks = JointTicks([servo_joint(j) for j in self.joints])
+        servo = self.joints[0].servo
+        self.present = servo.item("present_position").address
+        urdf = robot.path.parent / robot.config.model.urdf
+        self.model = pin.buildModelFromUrdf(str(urdf))
+        self.data = self.model.createData()
+        self.frame = self.model.getFrameId(tool_link)
+
+    def position(self, values: dict[int, int]) -> np.ndarray:
+        """The tool's position [m, base frame] at a leader answer's ticks (id → ticks)."""
+        angles = self.ticks.angles(np.array([values[j.id] for j in self.joints], dtype=float))
+        q = pin.neutral(self.model)
+        for j, a in zip(self.joints, angles, strict=True):
+            q[self.model.joints[self.model.getJointId(j.name)].idx_q] = a
+        pin.forwardKinematics(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        return self.data.oMf[self.frame].translation.copy()
+
+    def path(self, events: list[dict]) -> list[tuple[float, np.ndarray]]:
+        """(time, tool position) of every complete answer of the leader's present positions."""
+        return [(t, self.position(v)) for t, v in answers(events, self.present)
+                if len(v) == len(self.joints)]
+
+
+def onsets(s: Session, present: int, goal: int, followers: list[int], rest: float = 0.3
+           ) -> list[int]:
+    """For each leader answer that moved a servo after `rest` s of answers that did not (a
+    person starts moving the arm): how many follower goal writes after that answer came before
+    the first that moved one of the servos `followers` (the hand's arm) by a tick or more (0:
+    the write of the tick that read it)."""
+    reads = [(t, v) for t, v in answers(s.leader, present)]
+    writes = goal_writes(s.follower, goal)
+    times = np.array([t for t, _ in writes])
+    out = []
+    still_since = reads[0][0] if reads else 0.0
+    for (_, before), (t, now) in zip(reads, reads[1:], strict=False):
+        if now == before:
+            continue
+        if t - still_since >= rest:
+            first = int(np.searchsorted(times, t))
+            if 0 < first < len(writes):
+                base = writes[first - 1][1]
+                for k in range(first, min(first + 200, len(writes))):
+                    if any(abs(writes[k][1].get(i, 0) - base.get(i, 0)) >= 1
+                           for i in followers):
+                        out.append(k - first)
+                        break
+        still_since = t
+    return out
+
+
+class ScriptedLeader:
+    """A leader arm's bus without a wire: every read returns `positions` (its joints in config
+    order, rad or m), or fails while `positions` is None (a silent leader)."""
+
+    def __init__(self, robot_path: Path, clock: SetClock):
+        robot = load_robot(robot_path)
+        self.joints = [servo_joint(j) for j in robot.joints if j.servo is not None]
+        start = robot.q0[[j.idx_q for j in robot.joints if j.servo is not None]]
+        self.positions: np.ndarray | None = np.array(start, dtype=float)
+        self.clock = clock
+        self.port_name = "scripted"
+        self.torqued: bool | None = None
+        self.reads = 0
+
+    def open(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def ping_all(self) -> None:
+        pass
+
+    def torque(self, on: bool) -> None:
+        self.torqued = on
+
+    def read_budget(self, seconds: float | None) -> None:
+        pass
+
+    def read_present(self) -> Present:
+        self.reads += 1
+        if self.positions is None:
+            raise BusError("the scripted leader is silent")
+        return Present(self.clock(), self.positions.copy(), {}, [])
+
+
+class ToolRig:
+    """Tool following in one process, no bus nor loop: the follower's Motion (standing, the
+    leader's track added on `track`) stepped tick by tick, the ToolFollower part's `before_step`
+    before each step as the daemon calls it, the leader a `ScriptedLeader`. The part sees this
+    rig as its kernel (state, motion, clock, period)."""
+
+    def __init__(self, follower: Path, leader: Path, track: str = "r_hand"):
+        self.robot = load_robot(follower)
+        leader_robot = load_robot(leader)
+        choreo = follow_track(self.robot, Choreography("stand", 600.0, []), track, "test")
+        self.params = SolverParams.from_robot(self.robot)
+        self.period = self.params.dt
+        self.motion = Motion(self.robot, choreo, self.params)
+        self.choreography = choreo
+        self.state = "running"
+        self.t = SetClock()
+        self.clock = self
+        self.leader = ScriptedLeader(leader, self.t)
+        self.part = ToolFollower(self, leader_robot, self.leader, track,
+                                 self.robot.config.leader)
+        self.part.open()
+        self.track = self.motion.track(track)
+        self._data = self.robot.model.createData()
+
+    def now(self) -> float:
+        return self.t()
+
+    def tick(self) -> Tick:
+        """One tick: the part's hook, the solve and integration."""
+        self.part.before_step(self.period)
+        tick = self.motion.step(self.period)
+        self.t.t += self.period
+        return tick
+
+    def target(self) -> np.ndarray:
+        """Where the track's target goes (the end of its trajectory), its own coordinates."""
+        return np.array(self.track.trajectory.values[-1], dtype=float)
+
+    def hand(self) -> np.ndarray:
+        """Where the track's frame is now [m, world]."""
+        pin.framesForwardKinematics(self.robot.model, self._data, self.motion.q)
+        return self._data.oMf[self.track.frame_id].translation.copy()
