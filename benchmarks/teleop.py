@@ -183,16 +183,16 @@ def tool_markdown(t: dict) -> None:
     print("| measure | value |\n|---|---|")
     print(f"| runs (clean) | {t['runs']} ({t['clean']} clean) |")
     print(f"| planned ticks valid | {t['ticks'] - t['invalid']} of {t['ticks']} |")
-    print(f"| soles' largest drift | {t['soles_drift_max_mm']:.4f} mm |")
+    print(f"| soles' largest drift | {1e3 * t['soles_drift_max_mm']:.2g} µm |")
     print(f"| leader reading → hand target (in one process, {t['target_latency_samples']} "
           f"readings), max | {t['target_latency_ticks_max']} ticks |")
     print(f"| leader starts moving → first right-arm goal a tick away, p50 · max "
           f"({t['goal_onset_samples']} starts) | {t['goal_onset_p50_ticks']:g} · "
           f"{t['goal_onset_max_ticks']} ticks |")
     print(f"| hand − its track's reference, largest · at the end | "
-          f"{t['tracking_max_mm']:.2f} · {t['tracking_end_mm']:.3f} mm |")
+          f"{t['tracking_max_mm']:.2f} mm · {1e3 * t['tracking_end_mm']:.2g} µm |")
     print(f"| at the end, hand displacement − ½ leader tool displacement (≥ "
-          f"{t['leader_moved_mm']:.1f} mm of the tool) | {t['follow_end_mm']:.2f} mm |")
+          f"{t['leader_moved_mm']:.1f} mm of the tool) | {1e3 * t['follow_end_mm']:.2g} µm |")
 
 
 def twin_result(args: argparse.Namespace, tmp: str) -> dict:

@@ -134,6 +134,27 @@ def test_the_hand_follows_the_tool_balanced_and_paced(pair):
     assert np.array_equal(rig.target(), held) and rig.part.holding
 
 
+def test_a_loop_that_overruns_steps_the_follower_by_one_period(pair):
+    """Every tick two periods late (a loaded machine): the kernel would step the motion by 10 ms
+    a tick; while following, the part makes each step one period, and the OP3 keeps its soles
+    and its validity through the arm's move (stepped by 10 ms it held its pose within 1 s)."""
+    follower, leader = pair
+    rig = ToolRig(follower, leader)
+    late = 2 * rig.period
+    start = rig.leader.positions.copy()
+    valid = []
+    for i in range(400):
+        rig.leader.positions = start - np.eye(len(start))[0] * min(0.1, 0.01 * i)  # 1 rad/s
+        dt = rig.part.before_step(late)
+        assert dt == rig.period
+        tick = rig.motion.step(dt)
+        rig.t.t += late
+        valid.append(tick.solution.valid and not tick.solution.held)
+    assert all(valid)
+    errors = tick.solution.track_errors
+    assert max(errors["l_foot"], errors["r_foot"]) < 1e-5
+
+
 def test_a_target_out_of_reach_is_a_tracking_error_not_a_fault(tmp_path):
     (tmp_path / "f").mkdir()
     (tmp_path / "l").mkdir()
