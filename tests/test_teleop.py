@@ -9,7 +9,6 @@ import pytest
 
 from tests.conftest import run_robotd
 from tests.support.arm_mock import omx_config
-from tests.support.goal_speed import travel_excess
 from tests.support.teleop import Twin, answers, goal_writes, latencies, run_teleop
 
 HOLD_AT_STOP = "  stop: {action: hold, torque: keep}\n"
@@ -50,15 +49,17 @@ def test_the_follower_follows_the_leader_to_within_a_milliradian(tmp_path, arms)
     assert len(direct) > 20 and np.percentile(direct, 99) <= 2, (len(direct),
                                                                  sorted(direct)[-10:])
     assert all(x.ticks <= x.paced + 2 for x in lat if x.paced > 1), lat
-    # goals never jump: over any run of writes, no more than a joint's speed limit (4.82 rad/s,
-    # 651.9 ticks/rad) over the time that passed (a tick the loop was held up for is made up
-    # on the next: same speed), give or take what the mock's reading lag (a period, 5 ms) and
-    # the rounding to ticks add
-    writes = goal_writes(s.follower, twin.goal)
-    goals = [[w[j.id] for _, j in twin.pairs] for _, w in writes]
-    speed = 4.82 * 651.9  # ticks/s
-    excess = travel_excess([t for t, _ in writes], goals, speed)
-    assert excess <= speed * 0.005 + 2, excess
+    # goals never jump: once the follower's loop reads its leader, each tick moves a goal at
+    # most a joint's speed limit × the period toward the leader (a tick the loop was held up
+    # for is not made up: the follower lags instead), give or take a tick of rounding
+    begun = answers(s.leader, twin.present)[0][0]
+    sent = np.array([twin.angles(w, lead=False) for t, w in goal_writes(s.follower, twin.goal)
+                     if t > begun])
+    tick = np.abs(twin.angles({b.id: 2049 for _, b in twin.pairs}, lead=False)
+                  - twin.angles({b.id: 2048 for _, b in twin.pairs}, lead=False))
+    steps = np.abs(np.diff(sent, axis=0))
+    assert len(sent) > 100 and (steps <= twin.speed * 0.005 + tick + 1e-12).all(), \
+        steps.max(axis=0)
 
 
 def test_a_silent_leader_holds_the_follower(tmp_path, arms):

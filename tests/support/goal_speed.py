@@ -28,21 +28,3 @@ def fastest(times: Sequence[float], goals: Sequence[Sequence[float]], period: fl
     elapsed = np.maximum(t[2:] - t[:-2], 2 * period) + period / 2
     return float((moved / elapsed[:, None]).max())
 
-
-def travel_excess(times: Sequence[float], goals: Sequence[Sequence[float]],
-                  speed: Sequence[float] | float, window: int = 40) -> float:
-    """The most any column's goal moved beyond `speed` × the time that passed, over any run of
-    up to `window` writes (goal units). Goals paced at `speed` give at most what the mock's
-    reading lag adds (it stamps a write when it reads it: a late first stamp shortens the
-    time), so a bound of `speed` × that lag plus a tick of rounding tells a jump (a write
-    carrying more than the time since the last allows) from a late stamp, over every window
-    length at once."""
-    t = np.asarray(times, dtype=float)
-    g = np.asarray(goals, dtype=float).reshape(len(t), -1)
-    v = np.broadcast_to(np.asarray(speed, dtype=float), (g.shape[1],))
-    worst = 0.0
-    for k in range(1, min(window, len(t) - 1) + 1):
-        moved = np.abs(g[k:] - g[:-k])
-        allowed = (t[k:] - t[:-k])[:, None] * v[None, :]
-        worst = max(worst, float((moved - allowed).max()))
-    return worst
