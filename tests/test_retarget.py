@@ -11,13 +11,17 @@ import pytest
 import yaml
 
 from robotd.choreography import load_choreography
+from robotd.core.errors import UserError
 from robotd.model import load_robot
 from robotd.retarget.bvh import read_bvh
+from robotd.retarget.clip_source import ClipSource
 from robotd.retarget.contacts import detect
 from robotd.retarget.person import make_person
 from robotd.retarget.plan import Options
 from robotd.retarget.preview import plan_com
+from robotd.retarget.robot_parts import find_parts
 from robotd.retarget.skeleton_map import load_map, resolve
+from robotd.studio.mocap import MocapOptions
 from tests.conftest import CONFIGS, MOCAP, run_robotd
 from tests.support.bvh_clips import hop, lift_left, stand, write_clip
 
@@ -77,8 +81,6 @@ def test_map_file_renames_joints(tmp_path):
 
 def test_contacts_of_a_lifted_foot_and_of_a_hop(tmp_path):
     robot = load_robot(OP3)
-    from robotd.retarget.robot_parts import find_parts
-
     parts = find_parts(robot, {})
     clip = read_bvh(write_clip(tmp_path / "lift.bvh", lift_left, 2.5))
     person = make_person(clip, resolve(clip.names, None, clip.path), parts.leg)
@@ -189,3 +191,79 @@ def test_speed_stretches_time(tmp_path):
     lead = Options().lead_in
     assert lift - lead == pytest.approx(2 * (lift_1x - lead), abs=0.03)
 
+
+
+# --- the studio's clip (`robotd studio --mocap`) ------------------------------------------------
+def test_studio_skeleton_is_the_retargeters_person_at_clip_time(tmp_path, op3):
+    """The skeleton the studio draws: every joint of the clip at the place the retargeter's own
+    person has it (scaled, in the robot's ground frame), sampled at clip time t (between
+    frames: linearly; clamped to the clip), its bones the clip's parent links."""
+    path = write_clip(tmp_path / "lift.bvh", lift_left, 2.5, rate=50.0)
+    src = ClipSource(op3, path, None, MocapOptions())
+    clip, leg = src.clip, find_parts(op3, {}).leg
+    sk = src.skeleton(MocapOptions())
+    assert sk.points.shape == (clip.frames, len(clip.names), 3)
+    assert sk.duration == pytest.approx(2.5)
+    assert {tuple(b) for b in sk.bones.tolist()} == {
+        (p, j) for j, p in enumerate(clip.parents) if p >= 0}
+    assert len(sk.bones) == len(clip.names) - 1
+    person = make_person(clip, src.map, leg)
+    for role, joint in (("left_ankle", "LeftAnkle"), ("right_toe", "RightToe"),
+                        ("head", "Head"), ("left_wrist", "LeftWrist")):
+        j = clip.index(joint)
+        for frame in (0, 50, 65, 90):
+            assert np.allclose(sk.at(frame * clip.frame_time)[j], person[role][frame],
+                               atol=1e-9), (role, frame)
+    # in the robot's ground frame: standing on z = 0 with the feet about the origin, the hips
+    # at the robot's leg length up; the lifted foot up mid-lift, the other still
+    p0 = sk.at(0.0)
+    feet = [clip.index(n) for n in ("LeftAnkle", "LeftToe", "RightAnkle", "RightToe")]
+    assert np.allclose(p0[feet, :2].mean(axis=0), 0.0, atol=1e-9)
+    assert abs(p0[feet, 2].min()) < 0.01
+    assert 0.8 * leg < p0[clip.index("LeftHip"), 2] < 1.3 * leg
+    ankle_l, ankle_r = clip.index("LeftAnkle"), clip.index("RightAnkle")
+    assert sk.at(1.4)[ankle_l, 2] > p0[ankle_l, 2] + 0.02
+    assert np.allclose(sk.at(1.4)[ankle_r], p0[ankle_r], atol=1e-6)
+    # between frames, clamped, and as segments
+    ft = clip.frame_time
+    assert np.allclose(sk.at(65.25 * ft), 0.75 * sk.points[65] + 0.25 * sk.points[66])
+    assert np.allclose(sk.at(-1.0), sk.points[0]) and np.allclose(sk.at(9.0), sk.points[-1])
+    seg = sk.segments(1.3)
+    assert seg.shape == (len(sk.bones), 2, 3)
+    assert np.allclose(seg[:, 0], sk.at(1.3)[sk.bones[:, 0]])
+    assert np.allclose(seg[:, 1], sk.at(1.3)[sk.bones[:, 1]])
+    # placed from the segment's start, as the retargeter places it; mirrored: y → −y
+    later = src.skeleton(MocapOptions(start=1.0))
+    first = make_person(clip, src.map, leg, first=50)
+    assert np.allclose(later.at(1.0)[ankle_l], first["left_ankle"][0], atol=1e-9)
+    mirrored = src.skeleton(MocapOptions(mirror=True))
+    assert np.allclose(mirrored.points[..., 1], -sk.points[..., 1])
+    assert np.allclose(mirrored.points[..., [0, 2]], sk.points[..., [0, 2]])
+
+
+def test_studio_retarget_maps_the_choreography_time_to_the_clip_time(tmp_path, op3):
+    """The studio's retarget: the choreography `robotd retarget` writes (it loads), and for each
+    of its times the clip time it shows: the segment's start through the lead-in, held through
+    the pauses the plan adds for a weight shift, its end through the lead-out."""
+    path = write_clip(tmp_path / "lift.bvh", lift_left, 2.5, rate=50.0)
+    src = ClipSource(op3, path, None, MocapOptions())
+    heard: list[str] = []
+    res = src.retarget(MocapOptions(start=0.5, end=2.2, solve=False), heard.append)
+    assert heard and "planning" in heard[0]
+    out = tmp_path / "lift_retargeted.yaml"
+    out.write_text(res.text)
+    ch = load_choreography(out, op3)
+    assert {"left_foot", "right_foot", "com"} <= {tr.name for tr in ch.tracks}
+    lead_in, lead_out = Options().lead_in, Options().lead_out
+    assert res.clip_time(0.0) == pytest.approx(0.5)
+    assert res.clip_time(0.9 * lead_in) == pytest.approx(0.5)
+    assert res.clip_time(res.duration) == pytest.approx(2.2, abs=0.02)
+    assert res.clip_time(res.duration - 0.9 * lead_out) == pytest.approx(2.2, abs=0.02)
+    steps = np.diff(res.clip_t)
+    assert (steps >= -1e-12).all()  # the clip never runs backwards
+    held = float((steps < 1e-9).sum() * (res.t[1] - res.t[0]))  # standing still as at the ends
+    assert held >= lead_in + lead_out - 0.05
+    assert res.clip_time(lead_in + 0.5) == pytest.approx(1.0, abs=0.03)  # (no pause before)
+    assert any("lift-off" in line for line in res.summary)
+    with pytest.raises(UserError, match="--start: after the clip's end"):
+        src.retarget(MocapOptions(start=3.0), heard.append)

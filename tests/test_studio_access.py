@@ -35,6 +35,7 @@ from tests.support.studio import (  # noqa: E402
     HANG,
     StudioProcess,
     camera_message,
+    click,
     encode,
     leave,
     patiently,
@@ -349,7 +350,7 @@ def test_read_only_studio_sends_the_daemon_nothing_whatever_the_page_does(daemon
         driver = chromium
         try:  # and in a real browser: click every button on the page
             driver.get(s.url)
-            _click(driver, "capture the present pose")  # the panel is there
+            click(driver, "capture the present pose")  # the panel is there
             for b in patiently(lambda: driver.find_elements("tag name", "button")):
                 try:
                     b.click()
@@ -438,38 +439,22 @@ def test_with_control_a_drag_moves_the_target_and_teach_needs_the_confirmation(d
         driver = chromium
         try:
             driver.get(s.url)
-            _click(driver, "free them (torque off)")
+            click(driver, "free them (torque off)")
             time.sleep(1.0)
             assert not [c for c in daemon.commands() if "command teach" in c]
             assert daemon.status()["state"] == "running"
-            _click(driver, "yes, torque off")
+            click(driver, "yes, torque off")
             daemon.wait_log(r"command teach joints=\[\"r_sho_pitch\"\] from robotd studio "
                             rf"{s.address}, browser 127\.0\.0\.1:\d+")
             daemon.wait_status(lambda st: st["state"] == "teaching", "state teaching")
-            _click(driver, "end teaching (torque on, paused there)")
-            _click(driver, "cancel")
+            click(driver, "end teaching (torque on, paused there)")
+            click(driver, "cancel")
             time.sleep(1.0)
             assert daemon.status()["state"] == "teaching"
-            _click(driver, "end teaching (torque on, paused there)")
-            _click(driver, "yes, torque on")
+            click(driver, "end teaching (torque on, paused there)")
+            click(driver, "yes, torque on")
             daemon.wait_status(lambda st: st["state"] == "paused", "state paused")
         finally:
             leave(driver)
     finally:
         assert s.stop() == 0
-
-
-def _click(driver, label: str, timeout: float = HANG) -> None:
-    """Click the page's button labelled `label` once it is there and clickable."""
-    t0 = time.monotonic()
-    while True:
-        for b in patiently(lambda: driver.find_elements(
-                "xpath", f"//button[normalize-space(.)='{label}']")):
-            try:
-                if b.is_displayed() and b.is_enabled():
-                    b.click()
-                    return
-            except Exception:  # noqa: BLE001 - re-rendered meanwhile: look again
-                pass
-        assert time.monotonic() - t0 < timeout, f"no button {label!r}"
-        time.sleep(0.2)

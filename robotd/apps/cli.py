@@ -269,7 +269,8 @@ def cmd_studio(args: argparse.Namespace) -> int:
 
     if args.choreography is not None:  # a shipped choreography by name, as everywhere
         args.choreography = str(choreography_path(args.choreography))
-    return studio.main(studio.studio_args(args))
+    # --mocap: robotd.retarget reads the clip and retargets it; the studio draws what it gets
+    return studio.main(studio.studio_args(args), mocap=retarget_command.studio_mocap(args))
 
 
 def cmd_ros2(args: argparse.Namespace) -> int:
@@ -629,6 +630,7 @@ def _add_studio(sub: argparse._SubParsersAction) -> None:
                    help="no kinematic-only ghost (halves the studio's solver work)")
     p.add_argument("--save", metavar="YAML", help="where the panel saves the keyframes")
     p.add_argument("--rate", type=float, help="solver rate in Hz (default: control.rate_hz)")
+    retarget_command.add_studio_arguments(p)  # --mocap CLIP.bvh and its options
     p.set_defaults(func=cmd_studio)
 
 

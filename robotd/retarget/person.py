@@ -39,6 +39,7 @@ class Person:
     turns: dict[str, np.ndarray]  # role → frames × 3 × 3: its rotation since the first frame
     mirrored: bool = False
     speed: float = 1.0  # the clip plays this many times as fast (`t` is the robot's time)
+    clip_t: np.ndarray | None = None  # the clip's own time [s] of each sample (held in pauses)
 
     def __getitem__(self, role: str) -> np.ndarray:
         return self.parts[role]
@@ -67,34 +68,46 @@ def ground_height(z_up: np.ndarray, m: SkeletonMap) -> float:
     return float(np.percentile(lowest, 2.0))
 
 
-def make_person(clip: Clip, m: SkeletonMap, robot_leg: float, *, first: int = 0,
-                last: int | None = None, speed: float = 1.0, mirror: bool = False) -> Person:
-    """The clip's frames [first, last) as a Person for a robot whose leg is `robot_leg` m,
-    played `speed` times as fast."""
+def ground_points(clip: Clip, m: SkeletonMap, robot_leg: float, *, first: int = 0,
+                  mirror: bool = False) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Every frame of the clip, every joint, scaled to a robot whose leg is `robot_leg` m and set
+    in the ground frame of frame `first` (z up, facing +x, the feet's midpoint at the origin,
+    mirrored with `mirror`): (frames × joints × 3 m, the clip axes → ground axes 3 × 3, the
+    scale in m per clip unit, the person's leg in clip units). The person and the studio's
+    skeleton (`robotd studio --mocap`) are both drawn from it."""
     z_up = _to_z_up(clip.positions, m.up)
     ground = ground_height(z_up, m)
     leg = leg_length(clip, m, z_up, ground)
     scale = robot_leg / leg
-    seg = z_up[first:last]
-    lh, rh = seg[0, m.joints["left_hip"]], seg[0, m.joints["right_hip"]]
+    ref = z_up[first]
+    lh, rh = ref[m.joints["left_hip"]], ref[m.joints["right_hip"]]
     left = (lh - rh)[:2]
     left = left / max(np.linalg.norm(left), 1e-9)
     forward = np.array([left[1], -left[0]])  # left × up
     rot = np.array([[forward[0], forward[1]], [left[0], left[1]]])  # rows: new x, new y
-    feet0 = np.mean([seg[0, m.joints[f"{s}_{r}"]] for s in ("left", "right")
+    feet0 = np.mean([ref[m.joints[f"{s}_{r}"]] for s in ("left", "right")
                      for r in ("ankle", "toe")], axis=0)
-    out = np.empty_like(seg)
-    out[..., :2] = (seg[..., :2] - feet0[:2]) @ rot.T
-    out[..., 2] = seg[..., 2] - ground
+    out = np.empty_like(z_up)
+    out[..., :2] = (z_up[..., :2] - feet0[:2]) @ rot.T
+    out[..., 2] = z_up[..., 2] - ground
     out *= scale
     if mirror:
         out[..., 1] *= -1.0
-    parts, turns = {}, {}
     axes = np.zeros((3, 3))  # clip axes → ground axes
     axes[:2] = rot @ (np.eye(3)[[2, 0]] if m.up == "y" else np.eye(3)[[0, 1]])
     axes[2] = np.eye(3)[1] if m.up == "y" else np.eye(3)[2]
     if mirror:
         axes[1] *= -1.0
+    return out, axes, scale, leg
+
+
+def make_person(clip: Clip, m: SkeletonMap, robot_leg: float, *, first: int = 0,
+                last: int | None = None, speed: float = 1.0, mirror: bool = False) -> Person:
+    """The clip's frames [first, last) as a Person for a robot whose leg is `robot_leg` m,
+    played `speed` times as fast."""
+    points, axes, scale, leg = ground_points(clip, m, robot_leg, first=first, mirror=mirror)
+    out = points[first:last]
+    parts, turns = {}, {}
     for role, j in m.joints.items():
         if mirror:
             role = _swap(role)
@@ -102,8 +115,9 @@ def make_person(clip: Clip, m: SkeletonMap, robot_leg: float, *, first: int = 0,
         r = np.einsum("ab,fbc,dc->fad", axes, clip.rotations[first:last, j], axes)
         turns[role] = r @ r[0].T  # R(t) R(0)ᵀ: the turn since the start, in world axes
     # the toe's own end site, when the toe joint has one, marks the tip of the foot
-    t = np.arange(len(seg)) * clip.frame_time / speed
-    return Person(t, parts, scale, leg, _com(parts), turns, mirror, speed)
+    t = np.arange(len(out)) * clip.frame_time / speed
+    clip_t = (first + np.arange(len(out))) * clip.frame_time
+    return Person(t, parts, scale, leg, _com(parts), turns, mirror, speed, clip_t)
 
 
 def padded(person: Person, before: float, after: float) -> Person:
@@ -119,7 +133,8 @@ def padded(person: Person, before: float, after: float) -> Person:
     t = np.arange(len(person.t) + nb + na) * dt
     return Person(t, {k: pad(v) for k, v in person.parts.items()}, person.scale, person.leg,
                   pad(person.com), {k: pad(v) for k, v in person.turns.items()},
-                  person.mirrored, person.speed)
+                  person.mirrored, person.speed,
+                  None if person.clip_t is None else pad(person.clip_t))
 
 
 def _swap(role: str) -> str:

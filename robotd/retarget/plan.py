@@ -75,6 +75,7 @@ class Plan:
     scale: float
     changes: list[Change] = field(default_factory=list)
     events: list[tuple[float, str, bool]] = field(default_factory=list)
+    clip_t: np.ndarray | None = None  # T: the clip's own time [s] shown at each sample
 
 
 def _resample(t_src: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -210,6 +211,8 @@ def make_plan(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options) -> Plan:
     plan = Plan(t, feet_t, down, person_down, person_feet, com, zmp, zmp_ref, pc, margin,
                 hands, pelvis_rpy, head_rpy, travel, person.scale, changes)
     plan.events = _events(t, down)
+    if person.clip_t is not None:  # (held through the lead-in, the pauses and the lead-out)
+        plan.clip_t = np.interp(t, person.t, person.clip_t)
     return plan
 
 
@@ -298,7 +301,8 @@ def _dwell(person: Person, schedule: Schedule, dwell: float, changes: list[Chang
     new_t = np.arange(len(idx)) * dt
     p = Person(new_t, {r: v[idx] for r, v in person.parts.items()}, person.scale, person.leg,
                person.com[idx], {r: v[idx] for r, v in person.turns.items()},
-               person.mirrored, person.speed)
+               person.mirrored, person.speed,
+               None if person.clip_t is None else person.clip_t[idx])
     s = Schedule(new_t, {k: v[idx] for k, v in schedule.person.items()},
                  {k: v[idx] for k, v in schedule.robot.items()}, [])
     changes.append(Change(0.0, float(new_t[-1]), "weight shift time",

@@ -9,32 +9,17 @@ import time
 from pathlib import Path
 
 from robotd.choreography import load_choreography
-from robotd.core.bounds import LIMITS
-from robotd.core.errors import UserError
 from robotd.model.robot import Robot, load_robot
 from robotd.recording.generate import generate
 from robotd.retarget import report as rep
-from robotd.retarget.bvh import Clip, read_bvh
+from robotd.retarget.bvh import read_bvh
 from robotd.retarget.plan import Options, make_plan
 from robotd.retarget.plot import plot
 from robotd.retarget.robot_parts import find_parts
+from robotd.retarget.segment import segment_end
 from robotd.retarget.skeleton_map import load_map, resolve
 from robotd.retarget.write import choreography_text, write_choreography
 from robotd.solver import SolverParams
-
-
-def _segment_end(args: argparse.Namespace, clip: Clip) -> float:
-    """The clip segment's end [s], checked against the clip and limits.mocap_seconds."""
-    end = clip.duration if args.end is None else min(args.end, clip.duration)
-    if args.start >= clip.duration:
-        raise UserError(f"--start: after the clip's end (got {args.start:g} s, expected < "
-                        f"{clip.duration:g} s)")
-    length = (end - args.start) / args.speed
-    if length > LIMITS.mocap_seconds:
-        raise UserError(f"{args.clip}: clip segment too long (got {length:g} s after --start, "
-                        f"--end and --speed, expected at most {LIMITS.mocap_seconds:g} s: "
-                        "limits.mocap_seconds; retarget it in parts with --start/--end)")
-    return end
 
 
 def _solved(args: argparse.Namespace, robot: Robot, out: Path):  # noqa: ANN202 - a Recording
@@ -53,7 +38,7 @@ def retarget(args: argparse.Namespace) -> int:
     given = load_map(args.map)
     clip = read_bvh(args.clip)
     m = resolve(clip.names, given, Path(args.clip))
-    end = _segment_end(args, clip)
+    end = segment_end(clip, args.start, args.end, args.speed)
     parts = find_parts(robot, m.robot)
     opts = Options(start=args.start, end=end, speed=args.speed, mirror=args.mirror,
                    kinematic=args.kinematic)

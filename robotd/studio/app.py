@@ -42,6 +42,8 @@ from robotd.studio.keyframe_editor import KeyframeEditor
 from robotd.studio.live import Handle, LiveSolver, View
 from robotd.studio.live_panel import LivePanel
 from robotd.studio.messages import Messages
+from robotd.studio.mocap import Mocap
+from robotd.studio.mocap_panel import MocapPanel
 from robotd.studio.playback import Playback
 from robotd.studio.scene import Scene
 from robotd.studio.source import Source
@@ -58,12 +60,17 @@ class Studio:
     """The studio on `host:port` for `robot`, drawing `source` (and `playback`, if any).
     `spec` is the choreography being authored: keyframes captured from the targets (the
     studio's own solver, or the daemon's), or, attached, from a pose taught by hand.
-    `token`: the secret a browser needs (default: a new random one; `url` carries it)."""
+    `token`: the secret a browser needs (default: a new random one; `url` carries it).
+    `mocap`: a motion capture clip, its person drawn beside the robot and retargeted from the
+    panel into `spec` (`MocapPanel`; standalone only)."""
 
     def __init__(self, robot: Robot, source: Source, *, host: str = "127.0.0.1",
                  port: int = 8080, spec: ChoreographySpec | None = None,
                  playback: Playback | None = None, save_to: str | None = None,
-                 token: str | None = None):
+                 token: str | None = None, mocap: Mocap | None = None):
+        if mocap is not None and (not isinstance(source, LiveSolver) or spec is None):
+            raise UserError("--mocap: only in a standalone studio (it retargets into its own "
+                            "solver's choreography)")
         self.robot = robot
         self.source = source
         self.playback = playback
@@ -86,8 +93,9 @@ class Studio:
         self.editor = KeyframeEditor(robot, source, spec, self.messages, self._rebind)
         self.teaching = Teaching(source, self.control, self.browsers, self.messages)
         self._stop = threading.Event()
-        self._camera()
-        self.drawing = self._panel(save_to)
+        self._camera(wide=mocap is not None)
+        self.mocap: MocapPanel | None = None
+        self.drawing = self._panel(save_to, mocap)
         if isinstance(source, LiveSolver):
             source.on_error = self.messages.say
         self._thread = threading.Thread(target=self._draw_loop, name="studio-draw", daemon=True)
@@ -121,14 +129,18 @@ class Studio:
         it."""
         return self.browsers.sender(client_id)
 
-    def _camera(self) -> None:
+    def _camera(self, wide: bool = False) -> None:
+        """The first view: the figure from the front right; `wide`: the figure and a clip's
+        person beside it (`MocapPanel`'s default offset), from further away."""
         h = self.figure.height
+        look = np.array([0.12 * h, 0.3 * h if wide else 0.0, 0.42 * h])
+        eye = np.array([0.83 * h, -0.85 * h, 0.2 * h]) * (1.7 if wide else 1.0)
         cam = self.server.initial_camera
-        cam.position = (0.95 * h, -0.85 * h, 0.62 * h)
-        cam.look_at = (0.12 * h, 0.0, 0.42 * h)
+        cam.position = tuple(float(x) for x in look + eye)
+        cam.look_at = tuple(float(x) for x in look)
         cam.up = (0.0, 0.0, 1.0)
 
-    def _panel(self, save_to: str | None) -> Drawing:
+    def _panel(self, save_to: str | None, mocap: Mocap | None) -> Drawing:
         """The panel's folders, top to bottom; the drawing that fills its status line."""
         gui = self.server.gui
         gui.configure_theme(control_width="large", show_share_button=False)
@@ -140,13 +152,17 @@ class Studio:
         info = gui.add_markdown("starting …")
         live = LivePanel(gui, self.source, self.drags, self._rebind)
         timeline = Timeline(gui, self.playback)
+        if mocap is not None:
+            self.mocap = MocapPanel(gui, self.server, mocap, self.figure.height,
+                                    self.editor.load)
         if self.spec is not None:
             self.editor.panel(gui, save_to)
             if isinstance(self.source, Attached):
                 self.teaching.panel(gui, self.editor)
         self.messages.handle = gui.add_markdown("")
         return Drawing(self.scene, self.source, timeline, info, control=self.control,
-                       on_drag=self.drags.on_drag, ghost=lambda: live.ghost)
+                       on_drag=self.drags.on_drag, ghost=lambda: live.ghost,
+                       person=None if self.mocap is None else self.mocap.draw)
 
     def _rebind(self) -> None:
         self.drawing.rebind()

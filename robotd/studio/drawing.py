@@ -1,5 +1,6 @@
 """Drawing the studio: the source's newest View (or the timeline's tick while a recording
-plays) moved into the scene, and the panel's status line."""
+plays) moved into the scene, the panel's status line, and a motion capture clip's person
+(posed every frame, at the time it shows)."""
 
 from __future__ import annotations
 
@@ -18,11 +19,13 @@ _NO_HANDLES: list[Handle] = []  # a read-only studio's gizmos: none
 
 class Drawing:
     """Draws `source` (its gizmos only with `control`, bound to `on_drag`) in `scene`, and its
-    status in `info`; `ghost()`: whether the kinematic-only ghost is drawn."""
+    status in `info`; `ghost()`: whether the kinematic-only ghost is drawn; `person(view)`
+    poses a clip's person every frame (`view`: the View drawn last)."""
 
     def __init__(self, scene: Scene, source: Source, timeline: Timeline,
                  info: viser.GuiMarkdownHandle, *, control: bool, on_drag: Callable[..., None],
-                 ghost: Callable[[], bool]):
+                 ghost: Callable[[], bool],
+                 person: Callable[[View | None], None] | None = None):
         self.scene = scene
         self.source = source
         self.timeline = timeline
@@ -30,6 +33,7 @@ class Drawing:
         self.control = control
         self.on_drag = on_drag
         self.ghost = ghost
+        self.person = person
         self._drawn_views = -1
         self._bound_handles: list[Handle] | None = None
 
@@ -38,7 +42,14 @@ class Drawing:
         self._bound_handles = None
 
     def draw_once(self) -> View | None:
-        """Draw the newest View if it is new (the drawing thread; tests call it too)."""
+        """Draw the newest View if it is new, and the person (the drawing thread; tests call it
+        too)."""
+        view = self._draw_view()
+        if self.person is not None:
+            self.person(self.scene.last)
+        return view
+
+    def _draw_view(self) -> View | None:
         hs = self.source.handles if self.control else _NO_HANDLES
         if hs is not self._bound_handles:
             self.scene.gizmos(hs, self.on_drag)

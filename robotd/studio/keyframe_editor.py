@@ -138,6 +138,18 @@ class KeyframeEditor:
             self.rebind()
             self.messages.say("running the keyframes from t = 0")
 
+    def load(self, spec: ChoreographySpec) -> None:
+        """Author `spec` from now on (a retargeted clip): checked as `robotd generate` would load
+        it, listed, and run from t = 0 on the studio's own solver."""
+        choreography = keyframes.build(spec, self.robot)
+        self.spec = spec
+        if hasattr(self, "kf_list"):  # (the folder is there)
+            self._refresh()
+            self.cap_t.value = self._next_time()
+        if isinstance(self.source, LiveSolver):
+            self.source.replace(choreography)
+            self.rebind()
+
     def save(self, path: str | Path) -> Path:
         """Write the authored choreography (checked by loading it as generate would)."""
         if self.spec is None:

@@ -40,6 +40,18 @@ def read_spec(path: str | Path) -> ChoreographySpec:
     return spec
 
 
+def spec_from_text(text: str) -> ChoreographySpec:
+    """The spec of a choreography file's text (a retargeted clip's; ConfigError with every
+    problem)."""
+    fd, tmp = tempfile.mkstemp(prefix=".studio.", suffix=".yaml")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        return read_spec(tmp)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+
+
 def default_spec(robot: Robot, name: str = "studio") -> ChoreographySpec:
     """A choreography to start authoring from: a relative position track on every configured
     frame that is not a contact's (hands, head), held where it starts."""
@@ -266,4 +278,5 @@ def delete_keyframe(spec: ChoreographySpec, track: str, index: int) -> Choreogra
 
 
 __all__ = ["capture", "capture_pose", "capture_values", "default_spec", "delete_keyframe",
-           "keyframe_list", "move_keyframe", "pose_values", "read_spec", "save", "to_yaml"]
+           "keyframe_list", "move_keyframe", "pose_values", "read_spec", "save", "spec_from_text",
+           "to_yaml"]

@@ -1,5 +1,6 @@
-"""`robotd studio CONFIG [CHOREO]` and `robotd studio --attach SOCKET [--control]`: build the
-source, serve the page, print its address with its token, run until Ctrl-C or SIGTERM."""
+"""`robotd studio CONFIG [CHOREO] [--mocap CLIP]` and `robotd studio --attach SOCKET
+[--control]`: build the source, serve the page, print its address with its token, run until
+Ctrl-C or SIGTERM."""
 
 from __future__ import annotations
 
@@ -7,7 +8,9 @@ import argparse
 import signal
 import sys
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 from robotd.choreography import Choreography
 from robotd.choreography.schema import ChoreographySpec
@@ -19,8 +22,11 @@ from robotd.studio import keyframes
 from robotd.studio.attach import Attached
 from robotd.studio.gate import is_loopback
 from robotd.studio.live import LiveSolver
+from robotd.studio.mocap import Mocap
 from robotd.studio.playback import Playback, read_recording
 from robotd.studio.token import token_from
+
+OpenMocap = Callable[[Robot], Mocap]  # reads a motion capture clip for the robot
 
 
 @dataclass(frozen=True)
@@ -104,13 +110,16 @@ def _authored(a: StudioArgs, robot: Robot) -> tuple[ChoreographySpec, Choreograp
     return spec, choreography
 
 
-def _standalone(a: StudioArgs, token: str):  # noqa: ANN202 - a Studio (viser imported late)
-    """The studio over its own solver (CONFIG [CHOREO])."""
+def _standalone(a: StudioArgs, token: str,
+                mocap: OpenMocap | None):  # noqa: ANN202 - a Studio (viser imported late)
+    """The studio over its own solver (CONFIG [CHOREO]), with a motion capture clip (`mocap`:
+    it reads the clip for the robot)."""
     from robotd.studio.app import Studio  # lazy: viser, the studio extra
 
     if a.config is None:
         raise UserError("robotd studio: give a robot CONFIG (or --attach SOCKET)")
     robot = load_robot(a.config)
+    clip = mocap(robot) if mocap is not None else None  # a bad clip: one line, nothing started
     spec, choreography = _authored(a, robot)
     playback = Playback([read_recording(p, robot) for p in a.recordings]) \
         if a.recordings else None
@@ -118,24 +127,30 @@ def _standalone(a: StudioArgs, token: str):  # noqa: ANN202 - a Studio (viser im
     source = LiveSolver(robot, choreography, params, ghost=a.ghost)
     source.start()
     try:
-        save_to = a.save or f"{choreography.name}_studio.yaml"
+        name = Path(clip.info.name).stem if clip is not None else choreography.name
+        save_to = a.save or f"{name}_studio.yaml"
         return Studio(robot, source, host=a.host, port=a.port, spec=spec, playback=playback,
-                      save_to=save_to, token=token)
+                      save_to=save_to, token=token, mocap=clip)
     except BaseException:
         source.stop()
         raise
 
 
-def open_studio(a: StudioArgs):  # noqa: ANN201 - returns a Studio (viser imported late)
-    """The Studio for these arguments, serving (the caller closes it)."""
+def open_studio(a: StudioArgs,
+                mocap: OpenMocap | None = None):  # noqa: ANN201 - a Studio (viser late)
+    """The Studio for these arguments, serving (the caller closes it); `mocap` reads the
+    motion capture clip for the robot (`--mocap`: the `studio` command gets it from
+    `robotd.retarget`)."""
     need_viser()
     _check(a)
     token, _ = token_from(a.token_file)
     if a.rate is not None and not 1 <= a.rate <= 2000:
         raise UserError(f"--rate: out of range (got {a.rate:g}, expected 1 to 2000 Hz)")
     if a.attach is not None:
+        if mocap is not None:
+            raise UserError("--mocap: not with --attach")
         return _attached(a, token)
-    return _standalone(a, token)
+    return _standalone(a, token, mocap)
 
 
 def notes(a: StudioArgs, port: int, token: str) -> list[str]:
@@ -157,8 +172,9 @@ def notes(a: StudioArgs, port: int, token: str) -> list[str]:
     return out
 
 
-def main(a: StudioArgs) -> int:
-    studio = open_studio(a)
+def main(a: StudioArgs, mocap: OpenMocap | None = None) -> int:
+    """`robotd studio`: serve until Ctrl-C or SIGTERM."""
+    studio = open_studio(a, mocap)
     done = threading.Event()
 
     def stop(signum: int, frame: object) -> None:

@@ -1,7 +1,7 @@
 """Helpers for the studio's tests: `robotd studio` as a process, a
 websocket client that speaks viser's own wire format (viser's message classes, msgspec and
-zstandard, as viser's browser client does), headless Chromium, and the token in a studio's
-address."""
+zstandard, as viser's browser client does), headless Chromium (and clicking a panel button in
+it), and the token in a studio's address."""
 
 from __future__ import annotations
 
@@ -191,6 +191,22 @@ def patiently(call, timeout: float = 3 * HANG):
         except TimeoutException:
             if time.monotonic() - t0 > timeout:
                 raise
+
+
+def click(driver, label: str, timeout: float = HANG) -> None:
+    """Click the page's button labelled `label` once it is there and clickable."""
+    t0 = time.monotonic()
+    while True:
+        for b in patiently(lambda: driver.find_elements(
+                "xpath", f"//button[normalize-space(.)='{label}']")):
+            try:
+                if b.is_displayed() and b.is_enabled():
+                    b.click()
+                    return
+            except Exception:  # noqa: BLE001 - re-rendered meanwhile: look again
+                pass
+        assert time.monotonic() - t0 < timeout, f"no button {label!r}"
+        time.sleep(0.2)
 
 
 def screenshot(driver) -> np.ndarray:
