@@ -261,7 +261,10 @@ def _check_values(path: Path, header: _Header, lines: list[str]) -> np.ndarray:
 
 def read_bvh(path: str | Path) -> Clip:
     """Read and check a BVH file; raise UserError (one line: FILE:LINE: what, got, expected)."""
-    import bvhio  # lazy: bvhio, the retarget extra
+    try:
+        import bvhio  # lazy: bvhio, the retarget extra
+    except ImportError:
+        raise UserError("reading a BVH clip needs bvhio: pip install 'robotd[retarget]'") from None
 
     path = Path(path)
     raw = read_regular(path, LIMITS.mocap_bytes, "mocap_bytes")
