@@ -51,10 +51,8 @@ log = logging.getLogger("robotd")
 REOPEN_EVERY = 1.0  # s between attempts to reopen a leader bus that vanished
 # Tool following: the longest step one tick makes, in periods. After a stall the kernel steps the
 # motion by the time missed (up to LIMITS.catch_up_seconds) to keep a choreography's clock; a
-# follower has no clock to keep (the leader is its clock), and a standing humanoid stepped by
-# more than a period per tick while its hand follows (an OP3 on a loaded machine: every other
-# tick overran) loses its soles' contact rows within a second and holds its pose from then on.
-# So a stall delays the follower's plan instead.
+# follower has no clock to keep (the leader is its clock: the target is where the leader is now),
+# so a stall delays the follower's plan instead of stepping it further.
 MAX_STEP_PERIODS = 1
 
 
