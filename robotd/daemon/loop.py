@@ -76,7 +76,7 @@ from robotd.daemon.stop import (
 from robotd.daemon.timed import Schedule, aligned_deadline
 from robotd.daemon.worker import Background, ChoreographyLoader, Outcome
 from robotd.model.robot import Robot
-from robotd.motion.motion import Motion
+from robotd.motion.motion import Motion, Tick
 from robotd.protocol.records import format_status
 from robotd.solver import SolverParams
 
@@ -86,6 +86,14 @@ __all__ = ["EXIT_FAULTED", "EXIT_INTERNAL", "EXIT_NOT_SAVED", "EXIT_OK", "EXIT_S
            "Ramp", "SolutionView", "client_writer", "command_handlers"]
 
 log = logging.getLogger("robotd.daemon")
+
+
+def as_sent(tick: Tick, goals: np.ndarray, servo_k: list[int]) -> Tick:
+    """The tick as the parts after the write see it (the recording): its goals as sent, the
+    servos' (`servo_k`, in goal order) replaced by `goals` (after a part shaped them)."""
+    sent = tick.goal.copy()
+    sent[servo_k] = goals
+    return dataclasses.replace(tick, goal=sent)
 
 _P = TypeVar("_P", bound=Part)
 
@@ -439,12 +447,9 @@ class Daemon:
         self.corrected += sol.corrected
         self.invalid += not sol.valid
         goals = tick.goal[self.servo_k]
-        if self.hooks.shape_goals:
-            for shape in self.hooks.shape_goals:  # the leader's joints (leader–follower)
-                goals = shape(goals)
-            sent = tick.goal.copy()  # the tick as the hooks see it: the goals as sent
-            sent[self.servo_k] = goals
-            tick = dataclasses.replace(tick, goal=sent)
+        for shape in self.hooks.shape_goals:  # the leader's joints (leader–follower)
+            goals = shape(goals)
+            tick = as_sent(tick, goals, self.servo_k)
         self.torques = tick.torque[self.servo_k]
         self.planned = tick.q[self.idx_q]
         if not (np.all(np.isfinite(sol.a)) and np.all(np.isfinite(goals))):
