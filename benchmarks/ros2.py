@@ -14,7 +14,7 @@ Prints one JSON line: {"solver", "publish_rate_hz", "dds": {"joint_states_hz",
 "flood_overruns_per_1000", "flood_hz"}}, "zenoh": {"joint_states_hz", "joint_states_error_percent",
 "diagnostics_hz"}}; with --markdown a table.
 Usage: ros2.py [SECONDS] [--rate HZ] [--solver native|python] [--bridge-nice N] [--daemon-nice N]
-[--markdown]
+[--flood-hz HZ] [--markdown]
 """
 
 from __future__ import annotations
@@ -81,7 +81,7 @@ def daemon(tmp: Path, solver: str, network: str = "", nice: int = 0):
 
 
 def dds(seconds: float, rate: float, solver: str, bridge_nice: int = 0,
-        daemon_nice: int = 0) -> dict:
+        daemon_nice: int = 0, flood_hz: float = 0.0) -> dict:
     env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.update(env)
@@ -114,7 +114,7 @@ def dds(seconds: float, rate: float, solver: str, bridge_nice: int = 0,
             while time.monotonic() - t0 < seconds:
                 rclpy.spin_once(node, timeout_sec=0.01)
             window = states[:]
-            flood = flood_case(node, tmp / "robotd.sock", min(seconds, FLOOD_SECONDS))
+            flood = flood_case(node, tmp / "robotd.sock", min(seconds, FLOOD_SECONDS), flood_hz)
         finally:
             node.destroy_node()
             rclpy.shutdown()
@@ -137,11 +137,11 @@ def dds(seconds: float, rate: float, solver: str, bridge_nice: int = 0,
 FLOOD_SECONDS = 10.0
 
 
-def flood_case(node, sock: Path, seconds: float) -> dict:
+def flood_case(node, sock: Path, seconds: float, flood_hz: float = 0.0) -> dict:
     """The loop's overruns (periods skipped) per 1000 ticks over `seconds` each: at rest; while
     this process publishes PoseStamped as fast as it can to a topic nobody takes (the cost of
     the flood's sender on this machine, the control); and while it floods the bridge's target
-    topic (serialized once)."""
+    topic (serialized once); `flood_hz`: at that rate (0: as fast as this process can)."""
     import rclpy
     from geometry_msgs.msg import PoseStamped
     from rclpy.serialization import serialize_message
@@ -168,7 +168,10 @@ def flood_case(node, sock: Path, seconds: float) -> dict:
     def flood(publisher) -> int:
         sent = 0
         t0 = time.monotonic()
-        while time.monotonic() - t0 < seconds:
+        while (now := time.monotonic()) - t0 < seconds:
+            if flood_hz and sent >= (now - t0) * flood_hz:
+                time.sleep(min(0.001, sent / flood_hz - (now - t0)))
+                continue
             publisher.publish(msgs[sent % 16])
             sent += 1
         return sent
@@ -264,13 +267,16 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--daemon-nice", type=int, default=0,
                     help="the daemon's niceness (-10: as systemd/robotd.service runs it; "
                          "needs root)")
+    ap.add_argument("--flood-hz", type=float, default=0.0,
+                    help="the target flood's rate (0: as fast as this process can send)")
     ap.add_argument("--markdown", action="store_true")
     args = ap.parse_args(argv)
     solver = args.solver or ("native" if loop_bench.native_available() else "python")
     out = {"solver": solver, "publish_rate_hz": args.rate,
            "zenoh": zenoh_node(args.seconds, args.rate, solver),
            "bridge_nice": args.bridge_nice, "daemon_nice": args.daemon_nice,
-           "dds": dds(args.seconds, args.rate, solver, args.bridge_nice, args.daemon_nice)}
+           "dds": dds(args.seconds, args.rate, solver, args.bridge_nice, args.daemon_nice,
+                      args.flood_hz)}
     if args.markdown:
         print(markdown(out))
     return out
