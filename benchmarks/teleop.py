@@ -220,8 +220,9 @@ def twin_markdown(result: dict) -> None:
     print(f"| leader-read → follower-goal latency, p50 · p99 · max ({result['latency_samples']} "
           f"readings that moved a joint) | {result['latency_p50_ticks']:g} · "
           f"{result['latency_p99_ticks']:g} · {result['latency_max_ticks']} ticks |")
+    over = result["paced_over_max_ticks"] if result["paced_samples"] else "—"
     print(f"| readings a joint's speed limit paces ({result['paced_samples']}): ticks beyond "
-          f"the pacing, at most | {result['paced_over_max_ticks']} |")
+          f"the pacing, at most | {over} |")
     for name, err in result["rest_error"].items():
         unit, f = ("mm", 1e3) if name.startswith("gripper") else ("mrad", 1e3)
         print(f"| at rest, follower − leader, {name} | {f * err:.3f} {unit} |")
