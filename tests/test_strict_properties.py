@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from robotd.choreography import load_choreography
 from robotd.model import load_robot
-from robotd.motion.motion import _base_frame
+from robotd.motion.motion import base_frame
 from robotd.solver import SolverParams
 from tests.conftest import CONFIGS
 from tests.support.strict import LiveTarget, assert_strict, run, write_choreography
@@ -48,7 +48,7 @@ def start(name: str) -> dict[str, np.ndarray]:
     for part in parts(name):
         if part not in ("com", "base"):
             out[part] = data.oMf[r.frame_id(part)].translation.copy()
-    out["base"] = data.oMf[_base_frame(r)].translation.copy()
+    out["base"] = data.oMf[base_frame(r)].translation.copy()
     return out
 
 
@@ -94,7 +94,7 @@ def _track(case: dict, frame: str) -> tuple[str, dict, list[float], list[float]]
 @given(case=targets())
 def test_every_integrated_tick_keeps_the_strict_constraints(case, tmp_path_factory):
     r = robot(case["robot"])
-    frame = {"base": r.model.frames[_base_frame(r)].name}.get(case["part"], case["part"])
+    frame = {"base": r.model.frames[base_frame(r)].name}.get(case["part"], case["part"])
     kind, spec, rest, goal = _track(case, frame)
     d = case["duration"]
     live = []

@@ -98,7 +98,7 @@ def _components(tr: Track) -> list[str]:
     return kind.component_list(dim) if kind is not None else ["m"] * dim
 
 
-def _base_frame(robot: Robot) -> int:
+def base_frame(robot: Robot) -> int:
     """The body frame of the free-flyer's link (the pelvis or trunk)."""
     model = robot.model
     return next(i for i, f in enumerate(model.frames)
@@ -143,7 +143,7 @@ def default_tracks(robot: Robot, tracks: list[Track]) -> list[Track]:
     if not robot.fixed_base and ComTrack not in kinds:
         out.append(ComTrack("balance_com", horizontal=True, weight=c.balance.com_weight,
                             gains=Gains(c.gains.com.kp, c.gains.com.kd)))
-    base = None if robot.fixed_base or not c.balance.base_weight else _base_frame(robot)
+    base = None if robot.fixed_base or not c.balance.base_weight else base_frame(robot)
     if base is not None and not any(isinstance(t, FrameOrientationTrack | FramePoseTrack)
                                     and t.frame_id == base for t in tracks):
         # The roll only when nothing else fixes it: a head kept level on a robot without a neck

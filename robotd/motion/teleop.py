@@ -25,6 +25,7 @@ import pinocchio as pin
 from robotd.choreography import Choreography
 from robotd.core.errors import UserError
 from robotd.model.robot import Robot, frame_names
+from robotd.motion.motion import base_frame
 from robotd.solver.tracks import Gains, Track, registry
 from robotd.solver.tracks.kind import Section
 from robotd.solver.trajectory import Trajectory
@@ -59,15 +60,6 @@ class ToolMapping:
         return self.scale * (self.matrix @ np.asarray(displacement, dtype=float))
 
 
-def _base_frame(robot: Robot) -> int | None:
-    """The frame the tool is expressed in: None for a fixed base (the world frame is the base's),
-    else the body frame of the free-flyer's link."""
-    if robot.fixed_base:
-        return None
-    return next(i for i, f in enumerate(robot.model.frames)
-                if f.parentJoint == 1 and f.type == pin.FrameType.BODY)
-
-
 class ToolKinematics:
     """The leader's tool position in its base frame from its servo joints' positions (forward
     kinematics with Pinocchio on the leader's model; the joints not read at the leader's initial
@@ -87,7 +79,7 @@ class ToolKinematics:
         self.read = np.array([k for k, n in enumerate(joints) if n in by_name], dtype=int)
         self.idx_q = np.array([by_name[joints[k]] for k in self.read], dtype=int)
         self.q = robot.q0.copy()
-        self.base = _base_frame(robot)
+        self.base = None if robot.fixed_base else base_frame(robot)  # None: the world's
 
     def position(self, positions: np.ndarray) -> np.ndarray:
         """The tool's position (m, base frame) with the joints at `positions` (the readings)."""

@@ -5,20 +5,14 @@ it beside the robot (or over it), with a label of the clip time shown."""
 from __future__ import annotations
 
 import numpy as np
+import trimesh
 import viser
 
 PERSON = (20, 150, 150)  # teal: no other mark of the scene has it
 
-# an icosahedron (Kahler's vertex and face order, faces outward): the joints' small spheres
-_PHI = (1.0 + 5.0 ** 0.5) / 2.0
-_VERTICES = np.array([(-1, _PHI, 0), (1, _PHI, 0), (-1, -_PHI, 0), (1, -_PHI, 0),
-                      (0, -1, _PHI), (0, 1, _PHI), (0, -1, -_PHI), (0, 1, -_PHI),
-                      (_PHI, 0, -1), (_PHI, 0, 1), (-_PHI, 0, -1), (-_PHI, 0, 1)], dtype=float)
-_VERTICES /= np.linalg.norm(_VERTICES, axis=1, keepdims=True)
-_FACES = np.array([(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9),
-                   (5, 11, 4), (11, 10, 2), (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2),
-                   (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10),
-                   (8, 6, 7), (9, 8, 1)], dtype=np.uint32)
+_SPHERE = trimesh.creation.icosahedron()  # the joints' small spheres: unit radius, 20 faces
+_VERTICES = np.asarray(_SPHERE.vertices, dtype=float)
+_FACES = np.asarray(_SPHERE.faces, dtype=np.uint32)
 
 
 class PersonFigure:
