@@ -11,10 +11,10 @@ mock, the daemon and the bridge each a process of its own, 200 Hz, op3_reach the
 Prints one JSON line: {"solver", "publish_rate_hz", "dds": {"joint_states_hz",
 "joint_states_error_percent", "diagnostics_hz", "latency_ms": {"p50", "p99", "max", "n"},
 "latency_p99_periods", "flood": {"quiet_overruns_per_1000", "control_overruns_per_1000",
-"flood_overruns_per_1000", "flood_hz"}}, "zenoh": {"joint_states_hz", "joint_states_error_percent",
-"diagnostics_hz"}}; with --markdown a table.
+"flood_overruns_per_1000", "rounds", "flood_hz"}}, "zenoh": {"joint_states_hz",
+"joint_states_error_percent", "diagnostics_hz"}}; with --markdown a table.
 Usage: ros2.py [SECONDS] [--rate HZ] [--solver native|python] [--bridge-nice N] [--daemon-nice N]
-[--flood-hz HZ] [--markdown]
+[--flood-hz HZ] [--flood-rounds N] [--markdown]
 """
 
 from __future__ import annotations
@@ -80,8 +80,8 @@ def daemon(tmp: Path, solver: str, network: str = "", nice: int = 0):
     return mock, proc, err
 
 
-def dds(seconds: float, rate: float, solver: str, bridge_nice: int = 0,
-        daemon_nice: int = 0, flood_hz: float = 0.0) -> dict:
+def dds(seconds: float, rate: float, solver: str, bridge_nice: int = 10,
+        daemon_nice: int = 0, flood_hz: float = 0.0, flood_rounds: int = 3) -> dict:
     env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.update(env)
@@ -93,9 +93,9 @@ def dds(seconds: float, rate: float, solver: str, bridge_nice: int = 0,
         tmp = Path(d)
         mock, proc, err = daemon(tmp, solver, nice=daemon_nice)
         bridge = subprocess.Popen([sys.executable, "-m", "robotd", "ros2", "--attach",
-                                   str(tmp / "robotd.sock"), "--rate", str(rate)], env=env,
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                  preexec_fn=loop_bench.niceness(bridge_nice))
+                                   str(tmp / "robotd.sock"), "--rate", str(rate),
+                                   "--nice", str(bridge_nice)], env=env,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         rclpy.init()
         node = rclpy.create_node("robotd_bench")
         states: list[tuple[float, float]] = []  # (received, stamp), wall clock
@@ -114,7 +114,8 @@ def dds(seconds: float, rate: float, solver: str, bridge_nice: int = 0,
             while time.monotonic() - t0 < seconds:
                 rclpy.spin_once(node, timeout_sec=0.01)
             window = states[:]
-            flood = flood_case(node, tmp / "robotd.sock", min(seconds, FLOOD_SECONDS), flood_hz)
+            flood = flood_case(node, tmp / "robotd.sock", min(seconds, FLOOD_SECONDS), flood_hz,
+                               flood_rounds)
         finally:
             node.destroy_node()
             rclpy.shutdown()
@@ -137,11 +138,14 @@ def dds(seconds: float, rate: float, solver: str, bridge_nice: int = 0,
 FLOOD_SECONDS = 10.0
 
 
-def flood_case(node, sock: Path, seconds: float, flood_hz: float = 0.0) -> dict:
+def flood_case(node, sock: Path, seconds: float, flood_hz: float = 0.0,
+               flood_rounds: int = 3) -> dict:
     """The loop's overruns (periods skipped) per 1000 ticks over `seconds` each: at rest; while
     this process publishes PoseStamped as fast as it can to a topic nobody takes (the cost of
     the flood's sender on this machine, the control); and while it floods the bridge's target
-    topic (serialized once); `flood_hz`: at that rate (0: as fast as this process can)."""
+    topic (serialized once); `flood_hz`: at that rate (0: as fast as this process can). The three
+    cases are repeated `flood_rounds` times, interleaved; the figures are over all rounds, and
+    `rounds` has each round's [at rest, control, flood]."""
     import rclpy
     from geometry_msgs.msg import PoseStamped
     from rclpy.serialization import serialize_message
@@ -176,17 +180,29 @@ def flood_case(node, sock: Path, seconds: float, flood_hz: float = 0.0) -> dict:
             sent += 1
         return sent
 
-    a = counters()
-    time.sleep(seconds)
-    b = counters()
-    flood(nobody)
-    c = counters()
-    sent = flood(pub)
-    d = counters()
-    return {"quiet_overruns_per_1000": per_mille(a, b),
-            "control_overruns_per_1000": per_mille(b, c),
-            "flood_overruns_per_1000": per_mille(c, d),
-            "flood_hz": round(sent / seconds)}
+    totals = {"quiet": [0, 0], "control": [0, 0], "flood": [0, 0]}
+    rounds, sent = [], 0
+    for _ in range(max(1, flood_rounds)):  # interleaved: the machine's own noise hits each case
+        a = counters()
+        time.sleep(seconds)
+        b = counters()
+        flood(nobody)
+        c = counters()
+        sent += flood(pub)
+        d = counters()
+        rounds.append([per_mille(a, b), per_mille(b, c), per_mille(c, d)])
+        for name, (x, y) in zip(totals, [(a, b), (b, c), (c, d)], strict=True):
+            totals[name][0] += y[0] - x[0]
+            totals[name][1] += y[1] - x[1]
+
+    def total(name: str) -> float:
+        return round(1000 * totals[name][0] / max(1, totals[name][1]), 3)
+
+    return {"quiet_overruns_per_1000": total("quiet"),
+            "control_overruns_per_1000": total("control"),
+            "flood_overruns_per_1000": total("flood"),
+            "rounds": rounds,
+            "flood_hz": round(sent / (seconds * len(rounds)))}
 
 
 def zenoh_node(seconds: float, rate: float, solver: str) -> dict:
@@ -253,7 +269,9 @@ def markdown(r: dict) -> str:
         "|---|---|---|---|",
         f"| DDS bridge | {d['flood']['quiet_overruns_per_1000']} | "
         f"{d['flood']['control_overruns_per_1000']} | "
-        f"{d['flood']['flood_overruns_per_1000']} |"])
+        f"{d['flood']['flood_overruns_per_1000']} |",
+        *(f"| round {k + 1} | {q} | {c} | {f} |"
+          for k, (q, c, f) in enumerate(d["flood"]["rounds"]))])
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -261,14 +279,17 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("seconds", nargs="?", type=float, default=30.0, help="per case (30)")
     ap.add_argument("--rate", type=float, default=20.0, help="publish rate (20 Hz)")
     ap.add_argument("--solver", choices=["native", "python"], default=None)
-    ap.add_argument("--bridge-nice", type=int, default=0,
-                    help="the bridge's niceness above this process's (10: below the loop, as "
-                         "deployed; 0: the same)")
+    ap.add_argument("--bridge-nice", type=int, default=10,
+                    help="the bridge's niceness, its --nice (10, its default: below the loop; "
+                         "0: this process's)")
     ap.add_argument("--daemon-nice", type=int, default=0,
                     help="the daemon's niceness (-10: as systemd/robotd.service runs it; "
                          "needs root)")
     ap.add_argument("--flood-hz", type=float, default=0.0,
                     help="the target flood's rate (0: as fast as this process can send)")
+    ap.add_argument("--flood-rounds", type=int, default=3,
+                    help="rounds of the three flood cases (at rest, control, flood), interleaved "
+                         "(3)")
     ap.add_argument("--markdown", action="store_true")
     args = ap.parse_args(argv)
     solver = args.solver or ("native" if loop_bench.native_available() else "python")
@@ -276,7 +297,7 @@ def main(argv: list[str] | None = None) -> dict:
            "zenoh": zenoh_node(args.seconds, args.rate, solver),
            "bridge_nice": args.bridge_nice, "daemon_nice": args.daemon_nice,
            "dds": dds(args.seconds, args.rate, solver, args.bridge_nice, args.daemon_nice,
-                      args.flood_hz)}
+                      args.flood_hz, args.flood_rounds)}
     if args.markdown:
         print(markdown(out))
     return out

@@ -8,6 +8,7 @@ services, a service call while faulted among them. Rates and latencies are in be
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import json
 import os
@@ -27,6 +28,17 @@ def ros_env() -> dict[str, str]:
     """This host only, and a domain of this process's own (other suites may run beside)."""
     return dict(os.environ, ROS_DOMAIN_ID=str(100 + os.getpid() % 100),
                 ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+
+
+def thread_niceness(pid: int) -> dict[str, int]:
+    """Each thread's name (with its id) → its niceness, from /proc (proc(5): field 19)."""
+    out = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        with contextlib.suppress(OSError):
+            stat = (task / "stat").read_text()
+            name = stat[stat.index("(") + 1:stat.rindex(")")]
+            out[f"{name}#{task.name}"] = int(stat[stat.rindex(")") + 2:].split()[16])
+    return out
 
 
 def test_a_real_ros2_node_sees_the_robot(tmp_path: Path):
@@ -67,6 +79,10 @@ def test_a_real_ros2_node_sees_the_robot(tmp_path: Path):
         assert not out["hold_while_faulted"][0] and out["hold_while_faulted"][1], out
         assert "\n" not in out["hold_while_faulted"][1]
         assert daemon.daemon.poll() is None
+        # below the loop: every thread of the bridge, the middleware's receivers among them
+        nice = thread_niceness(bridge.pid)
+        assert any(name.startswith("dds.") for name in nice), nice
+        assert min(nice.values()) >= 10, nice
         assert daemon.stop() == 0
         bridge.wait(timeout=HANG)  # the daemon's stream ended: the bridge stops by itself
         assert bridge.returncode == 0, (tmp_path / "bridge.log").read_text()

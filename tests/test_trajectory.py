@@ -71,3 +71,35 @@ def test_continuing_starts_from_the_state_and_ends_at_rest():
     assert np.allclose(end.acceleration, 0, atol=1e-6)
     late = new.sample(5.0)
     assert np.allclose(late.value, [-0.05, 0.3]) and not late.velocity.any()
+
+
+def test_columns_of_a_continuing_trajectory_are_its_columns():
+    """A pose track splits its trajectory into position and orientation: the parts of a
+    `continuing` one are the same quintic's columns (no spline fitted again from rest)."""
+    old = Trajectory(np.array([0.0, 1.0]), np.array([[0.0, 0.0, 0.0], [0.2, -0.1, 0.4]]))
+    t0 = 0.42
+    new = Trajectory.continuing(t0, old.sample(t0), np.array([-0.05, 0.3, 0.1]), 0.6)
+    part = new.columns(1, 3)
+    for t in np.linspace(t0 - 0.1, t0 + 0.7, 41):
+        whole, cols = new.sample(float(t)), part.sample(float(t))
+        for a, b in zip(whole[:3], cols[:3], strict=True):
+            assert np.array_equal(a[1:3], b), t
+
+
+def test_a_pose_target_taken_mid_flight_goes_on_at_the_same_speed():
+    """A frame pose target replaced while moving (a live target) keeps its velocity and
+    acceleration, position and orientation alike: no jump in what the solver is asked for."""
+    from robotd.solver.tracks.pose import FramePoseTrack
+
+    old = Trajectory(np.array([0.0, 1.0]),
+                     np.array([[0.0] * 6, [0.2, -0.1, 0.05, 0.3, 0.0, -0.2]]))
+    track = FramePoseTrack("hand", 0, old, relative=False)
+    t0, soon = 0.4, 0.4 + 0.002  # soon: the next tick at 500 Hz
+    before = track.target(soon)
+    track.set_trajectory(Trajectory.continuing(t0, old.sample(t0),
+                                               np.array([0.1, 0.1, 0.1, 0.0, 0.0, 0.1]), 0.5))
+    after = track.target(soon)
+    assert np.linalg.norm(before.velocity) > 0.3
+    # what changes within 2 ms is the jerk's doing only: a few mm/s, never the whole speed
+    assert np.allclose(after.velocity, before.velocity, atol=0.01)
+    assert np.allclose(after.acceleration, before.acceleration, atol=0.5)

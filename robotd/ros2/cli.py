@@ -10,7 +10,7 @@ import signal
 from robotd.core.bounds import LIMITS
 from robotd.core.errors import UserError
 from robotd.model.robot import load_robot
-from robotd.ros2 import env
+from robotd.ros2 import env, priority
 from robotd.ros2.stream import StateStream
 from robotd.rosmsg.tftree import default_prefix
 
@@ -30,15 +30,28 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--frame-prefix", help="prefix of the robot's tf frames (default "
                                           "'<robot name>/'; '' for none)")
     p.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: the environment's)")
+    p.add_argument("--nice", type=int, default=priority.DEFAULT_NICE,
+                   help="the bridge's niceness, 0 … 19 (default %(default)s: below the daemon's "
+                        "loop, so ROS 2 traffic into the bridge never takes the loop's CPU)")
 
 
 def main(args: argparse.Namespace) -> int:
     """`robotd ros2`: the bridge until the daemon's stream ends or a signal."""
     env.ensure()  # may re-execute this process (the wheels' libraries) before rclpy loads
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
     if args.domain_id is not None:
         if not 0 <= args.domain_id <= 232:
             raise UserError(f"--domain-id {args.domain_id}: a ROS domain id is 0 … 232")
         os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
+    if not 0 <= args.nice <= 19:
+        raise UserError(f"--nice {args.nice}: the bridge's niceness is 0 … 19 (it can lower "
+                        "its own priority, never raise it)")
+    try:
+        nice = priority.lower(args.nice)  # before any thread of the stream's or rclpy's starts
+    except PermissionError as exc:
+        nice = os.getpriority(os.PRIO_PROCESS, 0)
+        log.warning("ros2: --nice %d refused (%s): the bridge runs at Nice %d", args.nice,
+                    exc.strerror, nice)
     if args.rate is not None and not 0 < args.rate <= LIMITS.network_publish_hz:
         raise UserError(f"--rate {args.rate:g}: joint_states per second in (0, "
                         f"{LIMITS.network_publish_hz:g}] (limits.network_publish_hz)")
@@ -50,7 +63,6 @@ def main(args: argparse.Namespace) -> int:
                         "install") from None
     from robotd.ros2.node import Bridge  # lazy: rclpy, the ros2 extra (imported just above)
 
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
     stream = StateStream(args.attach, LIMITS.stream_rate_hz)
     try:
         config = args.config or stream.hello.config
@@ -75,9 +87,10 @@ def main(args: argparse.Namespace) -> int:
         bridge.target_seconds = net.target_seconds
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: bridge.stop())
-        log.info("ros2: node %s%s on %s, following %s (%s) at %g Hz; frames prefixed %r",
-                 bridge.node.get_namespace().rstrip("/") + "/", args.node,
-                 os.environ.get("RMW_IMPLEMENTATION"), args.attach, robot.name, rate, prefix)
+        log.info("ros2: node %s%s on %s, following %s (%s) at %g Hz; frames prefixed %r; "
+                 "Nice %d", bridge.node.get_namespace().rstrip("/") + "/", args.node,
+                 os.environ.get("RMW_IMPLEMENTATION"), args.attach, robot.name, rate, prefix,
+                 nice)
         try:
             bridge.run()
         finally:

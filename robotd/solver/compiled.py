@@ -133,6 +133,7 @@ class NativeSolver:
         self.core = _native.Solver(model, joints)
         self._key: tuple | None = None
         self._held: tuple = ()  # the mirrored objects: their ids stay unique while kept
+        self._twins: dict[tuple, object] = {}  # (id, version…) → the C++ twin given last
         self._params: tuple | None = None
 
     def _key_of(self, tracks: Sequence[Track], contacts: Sequence[ContactTrack]) -> tuple:
@@ -142,15 +143,31 @@ class NativeSolver:
                 tuple([(id(t), t.version, t.balance) for t in tracks]),
                 tuple(RowStack.signature_of(tracks)))
 
+    def _set_problem(self, key: tuple, tracks: Sequence[Track],
+                     contacts: Sequence[ContactTrack]) -> None:
+        """Give the core these tracks and contacts. Only what changed since the last problem is
+        mirrored again (a live target changes one track: its twin alone is rebuilt, not every
+        track's and contact's); the rest keep their twins."""
+        nv, before, twins = self.nv, self._twins, {}
+
+        def twin(item: Track, version: tuple):
+            k = (id(item), *version)
+            out = before.get(k)
+            twins[k] = out if out is not None else mirror(item, nv)
+            return twins[k]
+
+        native_contacts = [twin(c, ()) for c in contacts]
+        native_tracks = [twin(t, (t.version, t.balance)) for t in tracks]
+        self.core.set_problem(native_contacts, native_tracks)
+        # the mirrored objects are held with their twins: their ids stay unique while kept
+        self._key, self._held, self._twins = key, (list(tracks), list(contacts)), twins
+
     def solve(self, state: State, tracks: Sequence[Track], contacts: Sequence[ContactTrack],
               params: SolverParams) -> dict:
         """One tick: the fields of its `Solution`."""
         key = self._key_of(tracks, contacts)
         if key != self._key:
-            nv = self.nv
-            self.core.set_problem([mirror(c, nv) for c in contacts],
-                                  [mirror(t, nv) for t in tracks])
-            self._key, self._held = key, (list(tracks), list(contacts))
+            self._set_problem(key, tracks, contacts)
         if self._params is None or self._params[0] is not params:
             self._params = (params, native_params(params))
         fields = self.core.solve(state.t, state.q, state.v, state.active, self._params[1])

@@ -66,7 +66,9 @@ class Trajectory:
         a0 = np.asarray(start.acceleration, dtype=float)
         x1 = np.asarray(to, dtype=float)
         h = float(duration)
-        traj = cls(np.array([t0, t0 + h]), np.vstack([x0, x1]), interpolation="spline")
+        # built as a blend (no B-spline fitted), then given the one quintic below as its spline
+        traj = cls(np.array([t0, t0 + h]), np.vstack([x0, x1]))
+        traj.interpolation = "spline"
         # c3..c5 of x0 + v0 s + a0/2 s² + c3 s³ + c4 s⁴ + c5 s⁵ with x(h) = x1, x'(h) = x''(h) = 0
         m = np.array([[h**3, h**4, h**5], [3 * h**2, 4 * h**3, 5 * h**4],
                       [6 * h, 12 * h**2, 20 * h**3]])
@@ -74,6 +76,15 @@ class Trajectory:
         high = np.linalg.solve(m, rhs)
         traj._spline = [np.vstack([x0, v0, a0 / 2, high])]
         return traj
+
+    def columns(self, start: int, stop: int) -> Trajectory:
+        """The same trajectory of components start…stop-1 only (its quintics' columns, so a
+        `continuing` one stays continuing)."""
+        out = Trajectory(self.times, self.values[:, start:stop])
+        out.interpolation = self.interpolation
+        if self._spline is not None:
+            out._spline = [c[:, start:stop].copy() for c in self._spline]
+        return out
 
     @property
     def end(self) -> float:

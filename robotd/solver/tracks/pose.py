@@ -28,10 +28,8 @@ class FramePoseTrack(FrameTrack):
         self._split()
 
     def _split(self) -> None:
-        t, x = self.trajectory.times, self.trajectory.values
-        interp = self.trajectory.interpolation
-        self.position.trajectory = Trajectory(t, x[:, :3], interp)
-        self.orientation.trajectory = Trajectory(t, x[:, 3:], interp)
+        self.position.trajectory = self.trajectory.columns(0, 3)
+        self.orientation.trajectory = self.trajectory.columns(3, 6)
         self.position.relative = self.orientation.relative = self.relative
 
     def set_trajectory(self, trajectory: Trajectory, relative: bool | None = None) -> None:
