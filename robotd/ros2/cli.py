@@ -35,10 +35,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "loop, so ROS 2 traffic into the bridge never takes the loop's CPU)")
 
 
-def main(args: argparse.Namespace) -> int:
-    """`robotd ros2`: the bridge until the daemon's stream ends or a signal."""
-    env.ensure()  # may re-execute this process (the wheels' libraries) before rclpy loads
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
+def _check_and_lower(args: argparse.Namespace) -> int:
+    """The options that need no daemon checked (UserError, one line), ROS_DOMAIN_ID set, and
+    this process below the loop (`priority.lower`) before any thread starts: its niceness."""
     if args.domain_id is not None:
         if not 0 <= args.domain_id <= 232:
             raise UserError(f"--domain-id {args.domain_id}: a ROS domain id is 0 … 232")
@@ -46,15 +45,23 @@ def main(args: argparse.Namespace) -> int:
     if not 0 <= args.nice <= 19:
         raise UserError(f"--nice {args.nice}: the bridge's niceness is 0 … 19 (it can lower "
                         "its own priority, never raise it)")
+    if args.rate is not None and not 0 < args.rate <= LIMITS.network_publish_hz:
+        raise UserError(f"--rate {args.rate:g}: joint_states per second in (0, "
+                        f"{LIMITS.network_publish_hz:g}] (limits.network_publish_hz)")
     try:
-        nice = priority.lower(args.nice)  # before any thread of the stream's or rclpy's starts
+        return priority.lower(args.nice)
     except PermissionError as exc:
         nice = os.getpriority(os.PRIO_PROCESS, 0)
         log.warning("ros2: --nice %d refused (%s): the bridge runs at Nice %d", args.nice,
                     exc.strerror, nice)
-    if args.rate is not None and not 0 < args.rate <= LIMITS.network_publish_hz:
-        raise UserError(f"--rate {args.rate:g}: joint_states per second in (0, "
-                        f"{LIMITS.network_publish_hz:g}] (limits.network_publish_hz)")
+        return nice
+
+
+def main(args: argparse.Namespace) -> int:
+    """`robotd ros2`: the bridge until the daemon's stream ends or a signal."""
+    env.ensure()  # may re-execute this process (the wheels' libraries) before rclpy loads
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    nice = _check_and_lower(args)
     try:
         import rclpy  # lazy: rclpy, the ros2 extra (after env.ensure set its libraries up)
     except ImportError as exc:
