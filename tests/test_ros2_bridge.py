@@ -79,6 +79,9 @@ def test_a_real_ros2_node_sees_the_robot(tmp_path: Path):
         assert not out["hold_while_faulted"][0] and out["hold_while_faulted"][1], out
         assert "\n" not in out["hold_while_faulted"][1]
         assert daemon.daemon.poll() is None
+        # the bridge's targets (a connection each) are logged one line a while, with a count
+        targets = [x for x in daemon.output().splitlines() if "command target" in x]
+        assert 1 <= len(targets) <= 5, targets[:10]
         # below the loop: every thread of the bridge, the middleware's receivers among them
         nice = thread_niceness(bridge.pid)
         assert any(name.startswith("dds.") for name in nice), nice

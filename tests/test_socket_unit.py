@@ -145,3 +145,40 @@ def test_every_command_has_help_and_each_argument_a_json_type():
         assert c.help and BY_NAME[c.name] is c
         for a in c.args:
             assert a.help and a.allowed()
+
+
+def test_target_lines_are_per_sender_whatever_its_connections(caplog):
+    """A node streaming poses (each target on a new connection or all on one) logs the first
+    target and then one line a while with the count held back; another sender is not held back
+    by it; a count still held when its sender goes quiet is logged by the flush."""
+    import logging
+
+    from robotd.daemon.socket_log import TargetLines
+
+    now = [0.0]
+    lines = TargetLines(1.0, lambda: now[0])
+    taken = []
+    for k in range(100):  # 50 a second for 2 s from the bridge
+        now[0] = 0.02 * k
+        taken.append(lines.take("ros2 (pid 7, uid 0)"))
+    assert [x for x in taken if x is not None] == [0, 49]  # at 0 s and at 1 s
+    assert lines.take("robotctl (pid 9, uid 0)") == 0  # another sender: logged at once
+    assert lines.due() == pytest.approx(2.0)
+    with caplog.at_level(logging.INFO, logger="robotd.socket"):
+        lines.flush(1.99)
+        assert not caplog.records
+        lines.flush(2.0)
+    assert [r.getMessage() for r in caplog.records] == [
+        "command target: 49 more from ros2 (pid 7, uid 0)"]
+    assert lines.due() is None
+
+
+def test_target_lines_remember_a_bounded_number_of_senders():
+    from robotd.daemon.socket_log import TargetLines
+
+    now = [0.0]
+    lines = TargetLines(1.0, lambda: now[0], senders=8)
+    for k in range(1000):
+        now[0] = 1e-4 * k
+        assert lines.take(f"pid {k}") == 0
+        assert len(lines._next) <= 9

@@ -32,8 +32,6 @@ class Connection:
     stream_next: float = 0.0  # its next frame is due then (the server's clock)
     stream_snap: object = None  # the snapshot of its last frame
     peer: str = "?"  # the process on the other end (SO_PEERCRED): "pid 12, uid 1000"
-    targets_held: int = 0  # target lines not logged since the last one that was
-    targets_log_next: float = -float("inf")  # the next target line is logged from then
 
     def line_pending(self) -> bool:
         """A whole line is waiting in the input buffer."""
@@ -103,13 +101,3 @@ class Connection:
         resumed = budget >= 1.0 > self.tokens
         self.tokens = budget
         return resumed
-
-    def log_target(self, now: float, interval: float) -> int | None:
-        """A `target` line: None when its log line is held back (a drag's stream of them), else
-        the count held back since the last one logged (reset)."""
-        if now < self.targets_log_next:
-            self.targets_held += 1
-            return None
-        self.targets_log_next = now + interval
-        held, self.targets_held = self.targets_held, 0
-        return held

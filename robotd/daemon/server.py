@@ -45,7 +45,7 @@ from robotd.daemon.connection import Connection
 from robotd.daemon.fanout import StreamFanout
 from robotd.daemon.listener import Listener
 from robotd.daemon.peer import peer_of, sender
-from robotd.daemon.socket_log import SocketLog
+from robotd.daemon.socket_log import SocketLog, TargetLines
 from robotd.daemon.status_reply import StatusReply
 from robotd.protocol import commands
 from robotd.protocol.commands import RequestError
@@ -75,6 +75,7 @@ class ControlServer:
         self._thread: threading.Thread | None = None
         self._next_sweep = 0.0
         self.log = SocketLog(limits.client_error_log_seconds, clock)
+        self.target_lines = TargetLines(limits.client_error_log_seconds, clock)
         self.listener = Listener(self.path, mode, limits, clock, self.log.client, self.log.fds)
         self.status = StatusReply(daemon, self.log.internal)
         self.stream = StreamFanout(daemon, limits, clock, self._conns.values, self._queue,
@@ -151,6 +152,9 @@ class ControlServer:
             timeout = self.limits.socket_tick_seconds
         if self.stream.subscribers:  # new snapshots are looked for at twice the fastest stream rate
             timeout = min(timeout or 1.0, 0.5 / self.limits.stream_rate_hz)
+        due = self.target_lines.due()
+        if due is not None:  # a held count to log once its sender is quiet
+            timeout = min(timeout or 1.0, max(0.0, due - now))
         if not self.listener.listening:
             timeout = min(timeout or self.limits.socket_tick_seconds,
                           max(0.0, self.listener.accept_at - now))
@@ -181,6 +185,9 @@ class ControlServer:
         if now >= self._next_sweep:
             self._next_sweep = now + self.limits.socket_tick_seconds
             self._sweep(now)
+        due = self.target_lines.due()
+        if due is not None and now >= due:
+            self.target_lines.flush(now)
 
     def _opened(self, sock: socket.socket) -> None:
         """A connection accepted: its state, watched for its first line."""
@@ -254,15 +261,15 @@ class ControlServer:
     def _log_command(self, conn: Connection, req: commands.Request) -> None:
         """The command and who sent it, in the log (a drag's target lines: once a while)."""
         held = ""
+        who = sender(req, conn.peer)
         if req.name == "target":
-            count = conn.log_target(self.clock(), self.limits.client_error_log_seconds)
+            count = self.target_lines.take(who)
             if count is None:
                 return
             if count:
-                held = f" ({count} more target lines from it since the last such line)"
+                held = f" ({count} more target commands from it since the last such line)"
         args = " ".join(f"{k}={commands.show(v, 240)}" for k, v in req.args.items())
-        log.info("command %s%s from %s%s", req.name, f" {args}" if args else "",
-                 sender(req, conn.peer), held)
+        log.info("command %s%s from %s%s", req.name, f" {args}" if args else "", who, held)
 
     def _replies(self) -> None:
         while self._done:
@@ -330,9 +337,6 @@ class ControlServer:
         if conn.closed:
             return
         conn.closed = True
-        if conn.targets_held:
-            log.info("command target: %d more from %s until its connection closed",
-                     conn.targets_held, conn.peer)
         self._conns.pop(conn.key, None)
         if conn.events and self._sel is not None:
             with contextlib.suppress(KeyError, ValueError, OSError):
