@@ -177,7 +177,10 @@ def test_kinematic_baseline_uses_the_persons_com(tmp_path):
                        "--kinematic", name="kin")
     assert kin["kinematic"] and kin["plan_com_from_person_max_mm"] == 0.0
     assert plan["plan_com_from_person_max_mm"] > 0.0
-    assert kin["contacts_robot"] == plan["contacts_robot"]
+    # the same steps; the plan slows the person's quick swings (the baseline keeps its timing)
+    assert [(e["foot"], e["down"]) for e in kin["contacts_robot"]] == \
+        [(e["foot"], e["down"]) for e in plan["contacts_robot"]]
+    assert plan["duration_s"] >= kin["duration_s"]
 
 
 def test_speed_stretches_time(tmp_path):

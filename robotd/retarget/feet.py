@@ -1,12 +1,14 @@
 """The robot's foot paths from the person's, over the robot's contact schedule.
 
-While a foot is down it is held where it landed (sole flat, z = 0). While it swings it follows
-the person's foot, shifted by where the robot's foot was held against where the person's was at
-the lift-off, the shift fading out over the swing (smoothstep): it lifts where it stood and lands
-where the person's foot landed. Its height is the person's
-lift over the straight line between lift-off and landing, at least `clearance` in the middle
-(a sin² bump: no speed at either end, so it touches down softly). The feet never come closer
-sideways than `min_gap` (their width at the start pose): a crossing step is widened, reported.
+While a foot is down it is held where it landed (sole flat, z = 0). A swing goes from where the
+foot stood to where the person's foot landed (its xy and yaw), along a quintic smootherstep, and
+rises by the person's lift over the straight line between lift-off and landing, at least
+`clearance` and at most `max_lift`, along the bump 64 s³ (1 − s)³: no speed and no acceleration
+at either end, in every coordinate, so the solver's foot can follow it and touches down softly
+(a foot that is asked to start or stop abruptly lags its track and lands late, in the air). In
+the first and last `lift` of the swing the foot only rises and lowers. The feet never come
+closer sideways than `min_gap` (their width at the start pose): a crossing step is widened,
+reported.
 """
 
 from __future__ import annotations
@@ -47,10 +49,10 @@ def person_foot(person: Person, side: str) -> tuple[np.ndarray, np.ndarray, np.n
 def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                start_yaw: dict[str, float], travel: float, clearance: float,
                min_gap: float, changes: list[Change], max_yaw: float = 0.6,
-               max_lift: float = np.inf) -> dict[str, FootPath]:
+               max_lift: float = np.inf, lift: float = 0.15) -> dict[str, FootPath]:
     """`start[side]`: the robot sole's xy at the start pose; `travel` scales the person's
     horizontal displacements (1: as scaled by leg length); foot yaw within ±`max_yaw` of the
-    start."""
+    start; `lift`: the share of the swing at each end in which the foot only rises (lowers)."""
     t = person.t
     targets, yaws, rises = {}, {}, {}
     for side in SIDES:
@@ -77,20 +79,35 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                     shift = held - target[b]
                     shift_yaw = held_yaw - tyaw[b]
             else:
-                s = np.linspace(0.0, 1.0, b - a + 2)[1:-1]
-                fade = (1.0 - (3 * s ** 2 - 2 * s ** 3))[:, None] if b < len(t) else 1.0
-                xy[a:b] = target[a:b] + shift * fade  # lands where the person's foot did
-                psi[a:b] = tyaw[a:b] + shift_yaw * np.squeeze(fade)
-                if b < len(t):
-                    shift, shift_yaw = np.zeros(2), 0.0
+                n = b - a
+                s = np.linspace(0.0, 1.0, n + 2)[1:-1]
+                if b < len(t):  # a step: from where it stood to where the person's foot landed
+                    goal, goal_yaw = target[b], tyaw[b]
+                else:  # the segment ends mid-swing: the person's path, from where it stood
+                    goal, goal_yaw = target[b - 1] + shift, tyaw[b - 1] + shift_yaw
+                start_xy = xy[a - 1] if a > 0 else start[side]
+                start_psi = psi[a - 1] if a > 0 else start_yaw[side]
+                move = _smootherstep(np.clip((s - lift) / max(1.0 - 2 * lift, 1e-9), 0.0, 1.0))
+                xy[a:b] = start_xy + (goal - start_xy) * move[:, None]
+                psi[a:b] = start_psi + (goal_yaw - start_psi) * move
+                shift, shift_yaw = np.zeros(2), 0.0
                 r0 = rise[a - 1] if a > 0 else 0.0
                 r1 = rise[b] if b < len(t) else rise[b - 1]
-                lift = rise[a:b] - (r0 + (r1 - r0) * s)
-                bump = np.sin(np.pi * s) ** 2
-                z[a:b] = np.minimum(np.maximum(np.maximum(lift, 0.0), clearance * bump),
-                                    max_lift * np.sqrt(bump))
+                peak = float(np.max(rise[a:b] - (r0 + (r1 - r0) * s)))
+                height = min(max(peak, clearance), max_lift)
+                z[a:b] = height * _bump(s)
         out[side] = FootPath(np.column_stack([xy, z]), psi)
     return out
+
+
+def _smootherstep(s: np.ndarray) -> np.ndarray:
+    """0 → 1 with no speed and no acceleration at either end (the quintic 6s⁵ − 15s⁴ + 10s³)."""
+    return s * s * s * (s * (6.0 * s - 15.0) + 10.0)
+
+
+def _bump(s: np.ndarray) -> np.ndarray:
+    """0 → 1 (at s = ½) → 0 with no speed and no acceleration at either end: 64 s³ (1 − s)³."""
+    return 64.0 * (s * (1.0 - s)) ** 3
 
 
 def pin_yaw(r: np.ndarray) -> float:

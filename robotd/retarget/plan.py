@@ -2,10 +2,14 @@
 
 The CoM path is planned over the whole clip before any solver tick runs: the ZMP reference is
 the scaled person's CoM ground point, pulled into the support the robot will have (`support`):
-the soles of the feet that are down from `lead` s before to `lag` s after each instant (so it
-is over the stance foot before the other lifts, and waits for a landing foot to be down), shrunk
-by `margin`. ZMP preview control on the cart-table model (`preview.plan_com`) turns it into a
-CoM path that moves ahead of every contact change. `kinematic=True` skips all of it: the CoM
+the soles of the feet that are down from `lead` s before to `lag` CoM time constants after each
+instant (so it is over the stance foot before the other lifts, and moves onto a landed foot only
+once the capture point, which runs ahead of it, can follow: the solver keeps the capture point
+inside the support it has now), shrunk by `margin`. The person's timing is stretched where the
+robot needs more time: swings shorter than `min_swing` are slowed, and both feet stay down
+`dwell` s before each lift-off. ZMP preview control on the cart-table model
+(`preview.plan_com`) turns the reference into a CoM path that moves ahead of every contact
+change. `kinematic=True` skips all of it: the CoM
 track is the scaled person's own (the baseline other retargeters give).
 """
 
@@ -21,7 +25,7 @@ from robotd.retarget.bvh import Clip
 from robotd.retarget.contacts import Change, Schedule, Thresholds, detect
 from robotd.retarget.feet import SIDES, FootPath, foot_paths, person_foot
 from robotd.retarget.person import Person, make_person, padded
-from robotd.retarget.preview import plan_com
+from robotd.retarget.preview import GRAVITY, plan_com
 from robotd.retarget.robot_parts import Parts
 from robotd.retarget.skeleton_map import SkeletonMap
 from robotd.solver.consistency import shrink, signed_margin
@@ -40,10 +44,14 @@ class Options:
     clearance: float = 0.06  # the least swing height at mid-swing, in robot leg lengths
     max_lift: float = 0.1  # the highest a foot is lifted, in robot leg lengths
     lead: float = 0.2  # s the ZMP is over the stance foot before the other lifts
-    lag: float = 0.05  # s after a landing before the ZMP may move onto that foot
+    lag: float = 2.2  # after a landing, the ZMP moves onto that foot only this many CoM time
+    # constants sqrt(z_c / g) later (0.35 s for the OP3): the capture point, which runs ahead of
+    # the ZMP by that time constant, stays over the stance foot until the contact is made
     margin: float = 0.035  # m inside the soles for the ZMP reference (the solver keeps the CoM
     # 30 mm inside its support: SolverParams.zmp_margin + capture_margin)
     dwell: float = 0.8  # s both feet down before each lift-off (0: the person's timing)
+    min_swing: float = 2.5  # the shortest swing, in time constants sqrt(leg / g) of the robot's
+    # leg (0.42 s for the OP3): a quicker step of the person is slowed to it
     smooth: float = 0.1  # s of moving average on the ZMP reference (within the lead)
     height_down: float = 0.1  # the pelvis may drop at most this many leg lengths
     height_up: float = 0.03  # … and rise at most this many
@@ -51,7 +59,7 @@ class Options:
     twist: float = 0.3  # rad: pelvis yaw at most this far from the feet's
     lead_in: float = 1.0  # s standing still as in the first frame before the clip
     lead_out: float = 0.5  # s … as in the last frame after it
-    land_delay: float = 0.03  # s between the foot's path reaching the floor and its contact
+    land_delay: float = 0.08  # s between the foot's path reaching the floor and its contact
 
 
 @dataclass
@@ -68,6 +76,7 @@ class Plan:
     zmp_ref: np.ndarray
     person_com: np.ndarray  # T × 2 the scaled person's CoM ground point
     zmp_margin: np.ndarray  # T: the cart-table ZMP inside the true support polygon (m)
+    capture_margin: np.ndarray  # T: the planned CoM's capture point inside it (m)
     hands: dict[str, np.ndarray]  # side → T × 3 offsets from the start
     pelvis_rpy: np.ndarray  # T × 3 relative rotation (world axes)
     head_rpy: np.ndarray | None
@@ -105,6 +114,9 @@ def _person(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options
                                 mirror=opts.mirror), opts.lead_in, opts.lead_out)
     schedule = detect(person, parts.leg, Thresholds())
     changes = list(schedule.changes)
+    if not opts.kinematic and opts.min_swing > 0:
+        person, schedule = _slow_swings(person, schedule,
+                                        opts.min_swing * np.sqrt(parts.leg / GRAVITY), changes)
     if not opts.kinematic and opts.dwell > 0:
         person, schedule = _dwell(person, schedule, opts.dwell, changes)
     return person, schedule, changes
@@ -126,10 +138,12 @@ def _pelvis_height(person: Person, t: np.ndarray, leg: float, opts: Options,
 
 def _balance(parts: Parts, feet_t: dict[str, FootPath], down: dict, t: np.ndarray,
              pc: np.ndarray, opts: Options) -> tuple[np.ndarray, ...]:
-    """The CoM (xy), the ZMP, its reference and its margin in the true support polygons: the
-    person's CoM as it was (kinematic), else planned over the shrunk support."""
+    """The CoM (xy), the ZMP, its reference, its margin and the capture point's in the true
+    support polygons: the person's CoM as it was (kinematic), else planned over the shrunk
+    support."""
     com0 = parts.com
-    polys = [_support(parts, feet_t, down, k, opts, t) for k in range(len(t))]
+    lag = opts.lag * np.sqrt(float(com0[2]) / GRAVITY)
+    polys = [_support(parts, feet_t, down, k, (lag, opts.lead), t) for k in range(len(t))]
     true_polys = [_support(parts, feet_t, down, k, None, t) for k in range(len(t))]
     if opts.kinematic:
         com_xy, zmp_ref = pc, pc
@@ -140,7 +154,9 @@ def _balance(parts: Parts, feet_t: dict[str, FootPath], down: dict, t: np.ndarra
         zmp_ref = _smooth(zmp_ref, int(round(opts.smooth * opts.rate)))
         com_xy, zmp = plan_com(zmp_ref, 1.0 / opts.rate, float(com0[2]), com0[:2])
     margin = np.array([signed_margin(p, z) for p, z in zip(true_polys, zmp, strict=True)])
-    return com_xy, zmp, zmp_ref, margin
+    xi = capture_point(com_xy, 1.0 / opts.rate, float(com0[2]))
+    capture = np.array([signed_margin(p, x) for p, x in zip(true_polys, xi, strict=True)])
+    return com_xy, zmp, zmp_ref, margin, capture
 
 
 def _hands(person: Person, parts: Parts, t: np.ndarray) -> dict[str, np.ndarray]:
@@ -204,12 +220,12 @@ def make_plan(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options) -> Plan:
     com0 = parts.com
     pc = com0[:2] + travel * _resample(person.t, person.com[:, :2] - person.com[0, :2], t)
     dz = _pelvis_height(person, t, leg, opts, changes)
-    com_xy, zmp, zmp_ref, margin = _balance(parts, feet_t, down, t, pc, opts)
+    com_xy, zmp, zmp_ref, margin, capture = _balance(parts, feet_t, down, t, pc, opts)
     com = np.column_stack([com_xy, com0[2] + dz])
     hands = _hands(person, parts, t)
     pelvis_rpy, head_rpy = _turns(person, parts, feet_t, t, opts, changes)
     plan = Plan(t, feet_t, down, person_down, person_feet, com, zmp, zmp_ref, pc, margin,
-                hands, pelvis_rpy, head_rpy, travel, person.scale, changes)
+                capture, hands, pelvis_rpy, head_rpy, travel, person.scale, changes)
     plan.events = _events(t, down)
     if person.clip_t is not None:  # (held through the lead-in, the pauses and the lead-out)
         plan.clip_t = np.interp(t, person.t, person.clip_t)
@@ -232,16 +248,17 @@ def _travel(person: Person, step_max: float, changes: list[Change]) -> float:
 
 
 def _support(parts: Parts, feet: dict[str, FootPath], down: dict[str, np.ndarray], k: int,
-             opts: Options | None, t: np.ndarray) -> np.ndarray:
-    """Support polygon at sample k: soles of the feet down (with `opts`: down over the whole
-    window from `lag` s before to `lead` s after, so the ZMP is on the stance foot early)."""
+             window: tuple[float, float] | None, t: np.ndarray) -> np.ndarray:
+    """Support polygon at sample k: soles of the feet down (with `window` (lag, lead): down
+    over the whole window from lag s before to lead s after, so the ZMP is on the stance foot
+    early and moves onto a landed foot late)."""
     pts = []
     for side in SIDES:
-        if opts is None:
+        if window is None:
             ok = bool(down[side][k])
         else:
-            lo = int(np.searchsorted(t, t[k] - opts.lag))
-            hi = int(np.searchsorted(t, t[k] + opts.lead, side="right"))
+            lo = int(np.searchsorted(t, t[k] - window[0]))
+            hi = int(np.searchsorted(t, t[k] + window[1], side="right"))
             ok = bool(down[side][lo:hi].all())
         if ok:
             c, s = np.cos(feet[side].yaw[k]), np.sin(feet[side].yaw[k])
@@ -267,6 +284,11 @@ def _project(poly: np.ndarray, p: np.ndarray) -> np.ndarray:
         if d < best_d:
             best, best_d = q, d
     return best
+
+
+def capture_point(com: np.ndarray, dt: float, z_c: float) -> np.ndarray:
+    """The capture point c + ċ/ω (ω = sqrt(g / z_c)) of a CoM path (T × 2) sampled every `dt` s."""
+    return com + np.gradient(com, dt, axis=0) / np.sqrt(9.81 / z_c)
 
 
 def _cart_table_zmp(com: np.ndarray, dt: float, z_c: float) -> np.ndarray:
@@ -297,6 +319,16 @@ def _dwell(person: Person, schedule: Schedule, dwell: float, changes: list[Chang
         index.append(k)
     if not added:
         return person, schedule
+    return _retimed(person, schedule, index, changes, Change(
+        0.0, 0.0, "weight shift time", f"{pauses} lift-offs waited for the CoM: both feet down "
+        f"at least {dwell:g} s before each ({added * dt:.1f} s added)"))
+
+
+def _retimed(person: Person, schedule: Schedule, index: list[int], changes: list[Change],
+             change: Change) -> tuple[Person, Schedule]:
+    """The person and the schedule at the clip frames `index` (some repeated), and the earlier
+    changes' times moved onto the new time line (`change` appended)."""
+    dt = float(person.t[1] - person.t[0])
     idx = np.array(index)
     new_t = np.arange(len(idx)) * dt
     p = Person(new_t, {r: v[idx] for r, v in person.parts.items()}, person.scale, person.leg,
@@ -305,13 +337,43 @@ def _dwell(person: Person, schedule: Schedule, dwell: float, changes: list[Chang
                None if person.clip_t is None else person.clip_t[idx])
     s = Schedule(new_t, {k: v[idx] for k, v in schedule.person.items()},
                  {k: v[idx] for k, v in schedule.robot.items()}, [])
-    changes.append(Change(0.0, float(new_t[-1]), "weight shift time",
-                          f"{pauses} lift-offs waited for the CoM: both feet down at least "
-                          f"{dwell:g} s before each ({added * dt:.1f} s added)"))
-    for c in changes[:-1]:  # the earlier changes' times, in the new time line
+    for c in changes:  # the earlier changes' times, in the new time line
         c.t0 = float(np.searchsorted(idx, int(round(c.t0 / dt))) * dt)
         c.t1 = float(np.searchsorted(idx, int(round(c.t1 / dt))) * dt)
+    change.t1 = float(new_t[-1])
+    changes.append(change)
     return p, s
+
+
+def _slow_swings(person: Person, schedule: Schedule, min_swing: float, changes: list[Change]
+                 ) -> tuple[Person, Schedule]:
+    """Every swing (one foot up) shorter than `min_swing` s slowed to it: its frames spread
+    over the longer time (some shown twice). A swing the robot's solver must follow faster than
+    its legs can accelerate lags its track and lands late, in the air."""
+    t = person.t
+    dt = float(t[1] - t[0])
+    need = int(round(min_swing / dt))
+    if len(t) < 2 or need < 2:
+        return person, schedule
+    one_up = schedule.robot["left"] != schedule.robot["right"]
+    index: list[int] = []
+    slowed, added = 0, 0
+    edges = np.flatnonzero(one_up[1:] != one_up[:-1]) + 1
+    starts = np.concatenate([[0], edges])
+    ends = np.concatenate([edges, [len(t)]])
+    for a, b in zip(starts, ends, strict=True):
+        n = int(b - a)
+        if one_up[a] and a > 0 and b < len(t) and n < need:
+            index += np.floor(np.linspace(a, b, need, endpoint=False)).astype(int).tolist()
+            slowed += 1
+            added += need - n
+        else:
+            index += list(range(int(a), int(b)))
+    if not slowed:
+        return person, schedule
+    return _retimed(person, schedule, index, changes, Change(
+        0.0, 0.0, "swings slowed", f"{slowed} swings shorter than {min_swing:.2f} s slowed to "
+        f"it ({added * dt:.1f} s added)"))
 
 
 def _smooth(x: np.ndarray, n: int) -> np.ndarray:

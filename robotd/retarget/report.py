@@ -76,6 +76,7 @@ def build(plan: Plan, rec: Recording | None, *, kinematic: bool) -> dict:
                    "robot_xy": [round(x, 4) for x in s.robot_xy],
                    "error_mm": round(1e3 * s.error, 1)} for s in st],
         "plan_zmp_margin_min_mm": round(1e3 * float(np.min(plan.zmp_margin)), 1),
+        "plan_capture_margin_min_mm": round(1e3 * float(np.min(plan.capture_margin)), 1),
         "plan_com_from_person_max_mm": round(1e3 * float(np.max(np.linalg.norm(
             plan.com[:, :2] - plan.person_com, axis=1))), 1),
     }
