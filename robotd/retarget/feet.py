@@ -49,10 +49,13 @@ def person_foot(person: Person, side: str) -> tuple[np.ndarray, np.ndarray, np.n
 def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                start_yaw: dict[str, float], travel: float, clearance: float,
                min_gap: float, changes: list[Change], max_yaw: float = 0.6,
-               max_lift: float = np.inf, lift: float = 0.15) -> dict[str, FootPath]:
+               max_lift: float = np.inf, lift: float = 0.15,
+               max_step: float = np.inf) -> dict[str, FootPath]:
     """`start[side]`: the robot sole's xy at the start pose; `travel` scales the person's
     horizontal displacements (1: as scaled by leg length); foot yaw within ±`max_yaw` of the
-    start; `lift`: the share of the swing at each end in which the foot only rises (lowers)."""
+    start; `lift`: the share of the swing at each end in which the foot only rises (lowers);
+    `max_step`: the farthest a foot lands from where the other stands, counted from the start
+    pose's stance (its offset turned with the standing foot): a step further is shortened."""
     t = person.t
     targets, yaws, rises = {}, {}, {}
     for side in SIDES:
@@ -62,42 +65,74 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
         rises[side] = rise
     heading = 0.5 * (yaws["left"] + yaws["right"])  # the robot's feet's (bounded) heading
     _keep_apart(t, targets, heading, min_gap, changes)
-    out = {}
-    for side in SIDES:
-        target, tyaw, rise = targets[side], yaws[side], rises[side]
-        xy = np.empty_like(target)
-        z = np.zeros(len(t))
-        psi = np.empty(len(t))
-        shift, shift_yaw = np.zeros(2), 0.0
-        for a, b, down in schedule.phases(side):
-            if down:
-                held = target[a] + shift if a > 0 else start[side]
-                held_yaw = tyaw[a] + shift_yaw if a > 0 else start_yaw[side]
-                xy[a:b] = held
-                psi[a:b] = held_yaw
-                if b < len(t):  # the shift carried into the next swing
-                    shift = held - target[b]
-                    shift_yaw = held_yaw - tyaw[b]
-            else:
-                n = b - a
-                s = np.linspace(0.0, 1.0, n + 2)[1:-1]
-                if b < len(t):  # a step: from where it stood to where the person's foot landed
-                    goal, goal_yaw = target[b], tyaw[b]
-                else:  # the segment ends mid-swing: the person's path, from where it stood
-                    goal, goal_yaw = target[b - 1] + shift, tyaw[b - 1] + shift_yaw
-                start_xy = xy[a - 1] if a > 0 else start[side]
-                start_psi = psi[a - 1] if a > 0 else start_yaw[side]
-                move = _smootherstep(np.clip((s - lift) / max(1.0 - 2 * lift, 1e-9), 0.0, 1.0))
-                xy[a:b] = start_xy + (goal - start_xy) * move[:, None]
-                psi[a:b] = start_psi + (goal_yaw - start_psi) * move
-                shift, shift_yaw = np.zeros(2), 0.0
-                r0 = rise[a - 1] if a > 0 else 0.0
-                r1 = rise[b] if b < len(t) else rise[b - 1]
-                peak = float(np.max(rise[a:b] - (r0 + (r1 - r0) * s)))
-                height = min(max(peak, clearance), max_lift)
-                z[a:b] = height * _bump(s)
-        out[side] = FootPath(np.column_stack([xy, z]), psi)
+
+    def path(side: str) -> FootPath:
+        return _side_path(t, schedule.phases(side), targets[side], yaws[side], rises[side],
+                          start[side], start_yaw[side], clearance, max_lift, lift)
+
+    out = {side: path(side) for side in SIDES}
+    if np.isfinite(max_step):
+        landings = sorted((a, side) for side in SIDES for a, _, down in schedule.phases(side)
+                          if down and a > 0)
+        shortened: list[tuple[float, float]] = []
+        for k, side in landings:
+            other = "right" if side == "left" else "left"
+            if not schedule.robot[other][k]:
+                continue
+            stand, turn = out[other].xyz[k, :2], out[other].yaw[k] - start_yaw[other]
+            c, s_ = np.cos(turn), np.sin(turn)
+            offset = np.array([[c, -s_], [s_, c]]) @ (start[side] - start[other])
+            d = targets[side][k] - stand - offset
+            far = float(np.linalg.norm(d))
+            if far > max_step:
+                targets[side][k] = stand + offset + d * (max_step / far)
+                out[side] = path(side)
+                shortened.append((float(t[k]), far))
+        if shortened:
+            changes.append(Change(shortened[0][0], shortened[-1][0], "steps clamped",
+                                  f"{len(shortened)} steps landed up to "
+                                  f"{1e3 * max(f for _, f in shortened):.0f} mm from the "
+                                  f"robot's stance beside the other foot, more than its "
+                                  f"{1e3 * max_step:.0f} mm: shortened to it"))
     return out
+
+
+def _side_path(t: np.ndarray, phases: list[tuple[int, int, bool]], target: np.ndarray,
+               tyaw: np.ndarray, rise: np.ndarray, start: np.ndarray, start_yaw: float,
+               clearance: float, max_lift: float, lift: float) -> FootPath:
+    """One foot's path over its phases (see the module's docstring)."""
+    xy = np.empty_like(target)
+    z = np.zeros(len(t))
+    psi = np.empty(len(t))
+    shift, shift_yaw = np.zeros(2), 0.0
+    for a, b, down in phases:
+        if down:
+            held = target[a] + shift if a > 0 else start
+            held_yaw = tyaw[a] + shift_yaw if a > 0 else start_yaw
+            xy[a:b] = held
+            psi[a:b] = held_yaw
+            if b < len(t):  # the shift carried into the next swing
+                shift = held - target[b]
+                shift_yaw = held_yaw - tyaw[b]
+        else:
+            n = b - a
+            s = np.linspace(0.0, 1.0, n + 2)[1:-1]
+            if b < len(t):  # a step: from where it stood to where the person's foot landed
+                goal, goal_yaw = target[b], tyaw[b]
+            else:  # the segment ends mid-swing: the person's path, from where it stood
+                goal, goal_yaw = target[b - 1] + shift, tyaw[b - 1] + shift_yaw
+            start_xy = xy[a - 1] if a > 0 else start
+            start_psi = psi[a - 1] if a > 0 else start_yaw
+            move = _smootherstep(np.clip((s - lift) / max(1.0 - 2 * lift, 1e-9), 0.0, 1.0))
+            xy[a:b] = start_xy + (goal - start_xy) * move[:, None]
+            psi[a:b] = start_psi + (goal_yaw - start_psi) * move
+            shift, shift_yaw = np.zeros(2), 0.0
+            r0 = rise[a - 1] if a > 0 else 0.0
+            r1 = rise[b] if b < len(t) else rise[b - 1]
+            peak = float(np.max(rise[a:b] - (r0 + (r1 - r0) * s)))
+            height = min(max(peak, clearance), max_lift)
+            z[a:b] = height * _bump(s)
+    return FootPath(np.column_stack([xy, z]), psi)
 
 
 def _smootherstep(s: np.ndarray) -> np.ndarray:

@@ -55,7 +55,10 @@ class Options:
     smooth: float = 0.1  # s of moving average on the ZMP reference (within the lead)
     height_down: float = 0.1  # the pelvis may drop at most this many leg lengths
     height_up: float = 0.03  # … and rise at most this many
-    tilt: float = 0.1  # rad: pelvis roll and pitch (head: against the pelvis) at most
+    tilt: float = 0.02  # rad: pelvis roll and pitch at most (the base kept near level: the
+    # solver holds it within control.balance.max_tilt, and a base at that bound leaves the
+    # feet and the CoM too few joints)
+    head_tilt: float = 0.1  # rad: the head's roll and pitch against the pelvis at most
     twist: float = 0.3  # rad: pelvis yaw at most this far from the feet's
     lead_in: float = 1.0  # s standing still as in the first frame before the clip
     lead_out: float = 0.5  # s … as in the last frame after it
@@ -190,7 +193,7 @@ def _turns(person: Person, parts: Parts, feet_t: dict[str, FootPath], t: np.ndar
     head_rpy = None
     if parts.head is not None and "head" in person.turns:
         head_rpy = np.clip(_resample(person.t, _rpy(person.turns["head"]), t) - pelvis_rpy,
-                           -opts.tilt, opts.tilt) + pelvis_rpy
+                           -opts.head_tilt, opts.head_tilt) + pelvis_rpy
     return pelvis_rpy, head_rpy
 
 
@@ -206,7 +209,8 @@ def make_plan(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options) -> Plan:
     half_width = max(float(np.ptp(parts.feet[s].polygon[:, 1])) for s in SIDES) / 2
     min_gap = max(0.9 * gap, 2 * half_width + 0.01)
     feet = foot_paths(person, schedule, start, start_yaw, travel, opts.clearance * leg,
-                      min_gap, changes, max_lift=opts.max_lift * leg)
+                      min_gap, changes, max_lift=opts.max_lift * leg,
+                      max_step=opts.step * leg)
     t = np.arange(0.0, person.t[-1] + 1e-9, 1.0 / opts.rate)
     feet_t = {s: FootPath(_resample(person.t, feet[s].xyz, t), _resample(person.t,
                                                                            feet[s].yaw, t))

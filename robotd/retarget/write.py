@@ -15,6 +15,12 @@ from robotd.retarget.robot_parts import Parts
 # Row weights (the solver's low level): the feet and the CoM carry the motion's balance and
 # its steps; pelvis, head and hands its character, given way first.
 WEIGHTS = {"foot": 3.0, "com": 3.0, "pelvis": 0.1, "head": 0.1, "hand": 0.1}
+# The feet's gains (K_p 1/s², K_d 1/s: critically damped at 30 rad/s): three times as fast as
+# the config's default track gains, so the whole-body balance the solver adds (its corrections,
+# its CoM and tilt bounds) moves the swing foot off its path by a few mm at most, and the foot
+# is on the floor when its contact is made. (The contact anchors the sole where it is then: a
+# foot that lags its track by 10 mm is held 10 mm in the air.)
+FOOT_GAINS = (900.0, 60.0)
 
 
 def _rows(t: np.ndarray, values: np.ndarray, digits: int = 5) -> list[str]:
@@ -48,7 +54,9 @@ def choreography_text(plan: Plan, parts: Parts, name: str, source: str, key_rate
         vals = np.column_stack([f.xyz[idx], np.zeros((len(idx), 2)), f.yaw[idx]])
         out += [f"  {side}_foot:", f"    target: {parts.feet[side].frame}", "    kind: pose",
                 "    values: absolute", "    interpolation: spline",
-                f"    weight: {WEIGHTS['foot']:g}", "    keyframes:"] + _rows(tk, vals)
+                f"    weight: {WEIGHTS['foot']:g}",
+                f"    gains: {{kp: {FOOT_GAINS[0]:g}, kd: {FOOT_GAINS[1]:g}}}",
+                "    keyframes:"] + _rows(tk, vals)
     out += ["  com:", "    kind: com", "    values: absolute", "    interpolation: spline",
             f"    weight: {WEIGHTS['com']:g}", "    keyframes:"] + _rows(tk, plan.com[idx])
     out += ["  pelvis:", f"    target: {parts.pelvis}", "    kind: orientation",
