@@ -50,12 +50,13 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                start_yaw: dict[str, float], travel: float, clearance: float,
                min_gap: float, changes: list[Change], max_yaw: float = 0.6,
                max_lift: float = np.inf, lift: float = 0.15,
-               max_step: float = np.inf) -> dict[str, FootPath]:
+               reach: tuple[float, float] = (np.inf, np.inf)) -> dict[str, FootPath]:
     """`start[side]`: the robot sole's xy at the start pose; `travel` scales the person's
     horizontal displacements (1: as scaled by leg length); foot yaw within ±`max_yaw` of the
     start; `lift`: the share of the swing at each end in which the foot only rises (lowers);
-    `max_step`: the farthest a foot lands from where the other stands, counted from the start
-    pose's stance (its offset turned with the standing foot): a step further is shortened."""
+    `reach` (forward, sideways): the farthest a foot lands from its place beside the standing
+    foot (the start pose's offset, turned with the standing foot), along and across the standing
+    foot's heading (an ellipse): a step further is shortened toward that place."""
     t = person.t
     targets, yaws, rises = {}, {}, {}
     for side in SIDES:
@@ -71,7 +72,7 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                           start[side], start_yaw[side], clearance, max_lift, lift)
 
     out = {side: path(side) for side in SIDES}
-    if np.isfinite(max_step):
+    if np.isfinite(reach).all():
         landings = sorted((a, side) for side in SIDES for a, _, down in schedule.phases(side)
                           if down and a > 0)
         shortened: list[tuple[float, float]] = []
@@ -83,17 +84,21 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
             c, s_ = np.cos(turn), np.sin(turn)
             offset = np.array([[c, -s_], [s_, c]]) @ (start[side] - start[other])
             d = targets[side][k] - stand - offset
-            far = float(np.linalg.norm(d))
-            if far > max_step:
-                targets[side][k] = stand + offset + d * (max_step / far)
+            heading = out[other].yaw[k]
+            along = np.cos(heading) * d[0] + np.sin(heading) * d[1]
+            across = -np.sin(heading) * d[0] + np.cos(heading) * d[1]
+            far = float(np.hypot(along / reach[0], across / reach[1]))
+            if far > 1.0:
+                targets[side][k] = stand + offset + d / far
                 out[side] = path(side)
-                shortened.append((float(t[k]), far))
+                shortened.append((float(t[k]), float(np.linalg.norm(d))))
         if shortened:
             changes.append(Change(shortened[0][0], shortened[-1][0], "steps clamped",
                                   f"{len(shortened)} steps landed up to "
-                                  f"{1e3 * max(f for _, f in shortened):.0f} mm from the "
-                                  f"robot's stance beside the other foot, more than its "
-                                  f"{1e3 * max_step:.0f} mm: shortened to it"))
+                                  f"{1e3 * max(f for _, f in shortened):.0f} mm from their "
+                                  f"place beside the standing foot, more than the robot's reach "
+                                  f"({1e3 * reach[0]:.0f} mm along the standing foot, "
+                                  f"{1e3 * reach[1]:.0f} mm across): shortened to it"))
     return out
 
 

@@ -41,6 +41,10 @@ class Options:
     rate: float = 100.0  # Hz of the plan (and of the report's series)
     key_rate: float = 25.0  # Hz of the written keyframes (lowered to fit limits.keyframes_total)
     step: float = 0.25  # the longest foot-to-foot distance, in robot leg lengths
+    reach: float = 0.3  # the farthest a foot lands from its place beside the standing foot, in
+    # robot leg lengths, along the standing foot (a step catching up with a slide the robot's
+    # held foot did not follow, a long step of a tall person's turn) …
+    reach_side: float = 0.12  # … and across it
     clearance: float = 0.06  # the least swing height at mid-swing, in robot leg lengths
     max_lift: float = 0.1  # the highest a foot is lifted, in robot leg lengths
     lead: float = 0.2  # s the ZMP is over the stance foot before the other lifts
@@ -210,13 +214,13 @@ def make_plan(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options) -> Plan:
     min_gap = max(0.9 * gap, 2 * half_width + 0.01)
     feet = foot_paths(person, schedule, start, start_yaw, travel, opts.clearance * leg,
                       min_gap, changes, max_lift=opts.max_lift * leg,
-                      max_step=opts.step * leg)
+                      reach=(opts.reach * leg, opts.reach_side * leg))
     t = np.arange(0.0, person.t[-1] + 1e-9, 1.0 / opts.rate)
     feet_t = {s: FootPath(_resample(person.t, feet[s].xyz, t), _resample(person.t,
                                                                            feet[s].yaw, t))
               for s in SIDES}
-    down = {s: _late_landings(_nearest(person.t, schedule.robot[s], t),
-                              int(round(opts.land_delay * opts.rate))) for s in SIDES}
+    down = _late_landings({s: _nearest(person.t, schedule.robot[s], t) for s in SIDES},
+                          int(round(opts.land_delay * opts.rate)))
     person_down = {s: _nearest(person.t, schedule.person[s], t) for s in SIDES}
     person_feet = {s: start[s] + travel * _resample(person.t, person_foot(person, s)[0]
                                                     - person_foot(person, s)[0][0], t)
@@ -268,8 +272,10 @@ def _support(parts: Parts, feet: dict[str, FootPath], down: dict[str, np.ndarray
             c, s = np.cos(feet[side].yaw[k]), np.sin(feet[side].yaw[k])
             rot = np.array([[c, -s], [s, c]])
             pts.append(parts.feet[side].polygon @ rot.T + feet[side].xyz[k, :2])
-    if not pts:  # both feet changing within the window: the one down now
+    if not pts and window is not None:  # both feet changing within the window: those down now
         return _support(parts, feet, down, k, None, t)
+    if not pts:
+        raise ValueError(f"no foot down at {t[k]:.3f} s")
     return convex_hull(np.vstack(pts))
 
 
@@ -391,12 +397,19 @@ def _smooth(x: np.ndarray, n: int) -> np.ndarray:
     return out[n:-n]
 
 
-def _late_landings(down: np.ndarray, n: int) -> np.ndarray:
-    """The contact made `n` samples after the foot's path is back on the floor (at rest there),
-    so the contact holds it where it stands, not a few mm above."""
-    out = down.copy()
-    for k in np.flatnonzero(~down[:-1] & down[1:]) + 1:
-        out[k:k + n] = False
+def _late_landings(down: dict[str, np.ndarray], n: int) -> dict[str, np.ndarray]:
+    """Each contact made `n` samples after the foot's path is back on the floor (at rest there),
+    so the contact holds it where it stands, not a few mm above; never later than the other
+    foot's lift-off (one foot is always down)."""
+    out = {s: d.copy() for s, d in down.items()}
+    for side in SIDES:
+        d, other = down[side], down["right" if side == "left" else "left"]
+        for k in np.flatnonzero(~d[:-1] & d[1:]) + 1:
+            stop = min(len(d), k + n)
+            j = k
+            while j < stop and other[j]:
+                out[side][j] = False
+                j += 1
     return out
 
 
