@@ -8,7 +8,8 @@ consistency solver's pass over it (the report), the planned ticks valid, the pla
 solver's ZMP margin, uprightness through the clip and the 2 s hold, the stance feet's slip in
 physics (each active contact's sole drift from where that contact was made, judged after a
 0.1 s settling), the landing error of every step (the robot's simulated sole 0.2 s after the
-landing against where the scaled person's foot landed), and the track errors.
+landing against where the scaled person's foot landed), the solver's sole height when each
+planned contact is made (the largest |z|), and the track errors.
 
 Prints one JSON line; with --markdown, the table of docs/results/retarget.md.
 Usage: python benchmarks/retarget.py [--markdown] [--jobs N] [--only TEXT] [--nice N]
@@ -124,6 +125,7 @@ def run(job: tuple[str, str, bool]) -> tuple[str, str, bool, dict]:
         "upright_min": s["upright_min"],
         "fell": s["fell"],
         "stance_slip_mm": round(1e3 * slip, 1),
+        "touchdown_height_max_mm": report["touchdown_height_max_mm"],
         "steps": len(landing),
         "landing_error_max_mm": round(1e3 * max(landing), 1) if landing else None,
         "planned_landing_error_max_mm": (max(x["error_mm"] for x in report["steps"])
@@ -136,9 +138,9 @@ def run(job: tuple[str, str, bool]) -> tuple[str, str, bool, dict]:
 
 def markdown(results: dict) -> str:
     lines = ["| robot | clip | mode | valid ticks | ZMP margin min (plan / solver) | upright "
-             "min | fell | stance slip | steps · landing error max (physics / plan) | track "
-             "error rms (mm/mrad) | retarget + plan · solver |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "min | fell | stance slip | sole at contact (solver) | steps · landing error max "
+             "(physics / plan) | track error rms (mm/mrad) | retarget + plan · solver |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for key, r in results.items():
         robot, clip, mode = key.split(" / ")
         err = ", ".join(f"{k} {v:.0f}" for k, v in r["track_error_rms_mm"].items())
@@ -149,7 +151,8 @@ def markdown(results: dict) -> str:
             f"| {robot} | {clip} | {mode} | {100 * r['valid']:.1f} % | "
             f"{r['plan_zmp_margin_min_mm']:.1f} / {r['solver_zmp_margin_min_mm']:.1f} mm | "
             f"{r['upright_min']:.3f} | {'**yes**' if r['fell'] else 'no'} | "
-            f"{r['stance_slip_mm']:.1f} mm | {land} | {err} | "
+            f"{r['stance_slip_mm']:.1f} mm | {r['touchdown_height_max_mm']:.1f} mm | {land} | "
+            f"{err} | "
             f"{r['retarget_plan_s']:.2f} s · {r['solver_s']:.2f} s for {r['clip_s']:.1f} s |")
     return "\n".join(lines)
 

@@ -49,6 +49,36 @@ def steps(plan: Plan) -> list[Step]:
     return sorted(out, key=lambda s: s.land)
 
 
+@dataclass(frozen=True)
+class Touchdown:
+    """Where the solver's sole was when a planned contact was made."""
+
+    side: str
+    t: float  # s, the contact event
+    height: float  # m, the solver's sole above the floor (negative: below)
+    miss: float  # m, its horizontal distance from the planned landing place
+
+
+def touchdowns(plan: Plan, rec: Recording) -> list[Touchdown]:
+    """At every contact the plan makes, the solver's sole (its foot track's position in the
+    solver's run `rec`) against the planned landing: a contact made in the air holds the sole
+    there, and the robot in physics stands on a foot that is not down."""
+    t = np.asarray(rec["t"])
+    names = [str(n) for n in rec["track_names"]]
+    where = np.asarray(rec["track_position"])
+    out = []
+    for te, side, down in plan.events:
+        name = f"{side}_foot"
+        if not down or name not in names or not len(t):
+            continue
+        k = min(int(np.searchsorted(t, te - 1e-9)), len(t) - 1)
+        j = min(int(np.searchsorted(plan.t, te - 1e-9)), len(plan.t) - 1)
+        sole = where[k, names.index(name)]
+        out.append(Touchdown(side, float(te), float(sole[2]), float(np.linalg.norm(
+            sole[:2] - plan.feet[side].xyz[j, :2]))))
+    return out
+
+
 def _events(t: np.ndarray, down: dict[str, np.ndarray]) -> list[dict]:
     out = []
     for side in SIDES:
@@ -92,6 +122,12 @@ def build(plan: Plan, rec: Recording | None, *, kinematic: bool) -> dict:
         report["corrected_ticks"] = int(np.sum(rec["corrected"]))
         zm = np.asarray(rec["zmp_margin"], dtype=float)
         report["zmp_margin_min_mm"] = round(1e3 * float(np.nanmin(zm)), 2)
+        td = touchdowns(plan, rec)
+        report["touchdowns"] = [{"foot": d.side, "t": round(d.t, 3),
+                                 "height_mm": round(1e3 * d.height, 2),
+                                 "miss_mm": round(1e3 * d.miss, 2)} for d in td]
+        report["touchdown_height_max_mm"] = round(1e3 * max((abs(d.height) for d in td),
+                                                            default=0.0), 2)
         report["track_error_max_mm"] = {n: round(1e3 * float(np.nanmax(err[:, i])), 1)
                                         for i, n in enumerate(names)}
         report["track_error_rms_mm"] = {n: round(1e3 * float(np.sqrt(np.nanmean(
@@ -113,7 +149,8 @@ def lines(report: dict) -> list[str]:
         out.append(f"  valid {report['valid_ticks']}/{report['ticks']} ticks, corrected "
                    f"{report['corrected_ticks']}, min ZMP margin "
                    f"{report['zmp_margin_min_mm']:.1f} mm (planned "
-                   f"{report['plan_zmp_margin_min_mm']:.1f} mm)")
+                   f"{report['plan_zmp_margin_min_mm']:.1f} mm); contacts made with the "
+                   f"sole at most {report['touchdown_height_max_mm']:.1f} mm off the floor")
     lifts = sum(1 for e in report["contacts_robot"] if not e["down"])
     plifts = sum(1 for e in report["contacts_person"] if not e["down"])
     out.append(f"  steps: {lifts} lift-offs (the person: {plifts})"

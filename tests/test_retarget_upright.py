@@ -1,0 +1,139 @@
+"""`robotd retarget` measured where the robot falls or stands: the swings it plans (at rest at
+lift-off and landing, the foot down before its contact is made, within the robot's reach), the
+solver's sole on the floor when each contact is made, and the CMU walk on the OP3 in MuJoCo
+(upright, stance feet still) against the kinematic baseline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from robotd.apps.simulate import simulate, summary
+from robotd.choreography import load_choreography
+from robotd.model import load_robot
+from robotd.recording.generate import generate
+from robotd.retarget.bvh import read_bvh
+from robotd.retarget.feet import SIDES
+from robotd.retarget.plan import Options, make_plan
+from robotd.retarget.report import touchdowns
+from robotd.retarget.robot_parts import find_parts
+from robotd.retarget.skeleton_map import resolve
+from robotd.retarget.write import choreography_text
+from robotd.solver import SolverParams
+from tests.conftest import CONFIGS, MOCAP
+
+OP3 = CONFIGS / "op3.yaml"
+POPPY = CONFIGS / "poppy_humanoid.yaml"
+WALK = MOCAP / "cmu_131_01.bvh"
+HOP = MOCAP / "cmu_131_03.bvh"
+
+
+def _plan(config, clip_path, **options):
+    robot = load_robot(config)
+    clip = read_bvh(clip_path)
+    parts = find_parts(robot, {})
+    opts = Options(**options)
+    return robot, parts, opts, make_plan(clip, resolve(clip.names, None, clip_path), parts, opts)
+
+
+def _swings(down: np.ndarray) -> list[tuple[int, int]]:
+    """(lift-off, landing) sample indices of one foot's swings in the plan's schedule."""
+    edges = np.flatnonzero(down[1:] != down[:-1]) + 1
+    lifts = [int(k) for k in edges if not down[k]]
+    lands = [int(k) for k in edges if down[k]]
+    return [(a, min(b for b in lands if b > a)) for a in lifts if any(b > a for b in lands)]
+
+
+@pytest.mark.parametrize(("config", "clip"), [(OP3, WALK), (POPPY, HOP)])
+def test_swings_start_and_land_at_rest_within_reach(config, clip):
+    """Every planned swing: the sole at rest (below 5 mm/s and 0.05 rad/s: a swing peaks at 0.2–0.5 m/s)
+    at lift-off and when it is back on the floor; flat on the floor (z = 0) for at least the
+    landing delay before its contact is made; at least the shortest swing long; and landing
+    within the robot's reach of its place beside the standing foot."""
+    robot, parts, opts, plan = _plan(config, clip)
+    dt = 1.0 / opts.rate
+    leg = parts.leg
+    min_swing = opts.min_swing * np.sqrt(leg / 9.81)
+    start = {s: parts.sole(s).translation[:2] for s in SIDES}
+    start_yaw = {s: float(pin.rpy.matrixToRpy(parts.sole(s).rotation)[2]) for s in SIDES}
+    n_swings = 0
+    for side in SIDES:
+        foot = plan.feet[side]
+        v = np.gradient(foot.xyz, dt, axis=0)
+        w = np.gradient(foot.yaw, dt)
+        other = "right" if side == "left" else "left"
+        for a, b in _swings(plan.down[side]):
+            n_swings += 1
+            floor = np.flatnonzero(foot.xyz[a:b, 2] <= 1e-9)
+            on_floor = a + floor[floor > (b - a) // 2][0]  # where the path is back down
+            for k in (a - 1, a, on_floor, b):
+                assert np.linalg.norm(v[k]) < 5e-3 and abs(w[k]) < 0.05, (side, plan.t[k])
+            assert (b - on_floor) * dt >= opts.land_delay - 1.5 * dt, (side, plan.t[b])
+            assert np.all(foot.xyz[on_floor:b + 1, 2] == 0.0)
+            assert (on_floor - a) * dt >= min_swing - 2 * dt, (side, plan.t[a])
+            # where it lands, against its place beside the standing foot
+            turn = plan.feet[other].yaw[b] - start_yaw[other]
+            rot = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+            d = foot.xyz[b, :2] - plan.feet[other].xyz[b, :2] - rot @ (start[side] - start[other])
+            h = plan.feet[other].yaw[b]
+            along = np.cos(h) * d[0] + np.sin(h) * d[1]
+            across = -np.sin(h) * d[0] + np.cos(h) * d[1]
+            assert np.hypot(along / (opts.reach * leg), across / (opts.reach_side * leg)) \
+                <= 1.0 + 1e-6, (side, plan.t[b])
+    assert n_swings >= 6
+
+
+def _stance_slip(robot, rec, events) -> float:
+    """The largest horizontal drift of a simulated sole while its contact is active, from where
+    it was 0.1 s after the contact was made (m)."""
+    model, data = robot.model, robot.model.createData()
+    t, q = np.asarray(rec["t"]), np.asarray(rec["sim_q"])
+    worst = 0.0
+    for c in robot.contacts:
+        on = [(0.0, True)] + [(e.t, e.active) for e in events if e.contact == c.name]
+        for j, (t0, active) in enumerate(on):
+            t1 = on[j + 1][0] if j + 1 < len(on) else t[-1] + 1.0
+            sel = np.flatnonzero((t >= t0 + 0.1) & (t < t1))
+            if not active or len(sel) < 2:
+                continue
+            soles = []
+            for k in sel:
+                pin.framesForwardKinematics(model, data, q[k])
+                soles.append(data.oMf[c.frame_id].translation[:2].copy())
+            soles = np.array(soles)
+            worst = max(worst, float(np.max(np.linalg.norm(soles - soles[0], axis=1))))
+    return worst
+
+
+@pytest.mark.slow
+def test_walk_stands_in_physics_where_the_kinematic_baseline_falls(tmp_path):
+    """The whole CMU walk (131_01) on the OP3: every tick of the solver's run valid, each
+    contact made with the solver's sole within 1 mm of the floor and 2 mm of its planned place;
+    in MuJoCo (the daemon loop, the choreography's 2 s hold after it) upright ≥ 0.95 throughout,
+    the stance soles still within 5 mm. The kinematic baseline of the same clip falls or slips
+    more."""
+    robot, parts, opts, plan = _plan(OP3, WALK)
+    out = tmp_path / "walk.yaml"
+    out.write_text(choreography_text(plan, parts, "walk", WALK.name, opts.key_rate, False))
+    choreo = load_choreography(out, robot)
+    rec = generate(robot, choreo, SolverParams.from_robot(robot, None))
+    assert np.asarray(rec["valid"]).all()
+    td = touchdowns(plan, rec)
+    assert len(td) >= 6
+    for d in td:
+        assert abs(d.height) <= 1e-3 and d.miss <= 2e-3, d
+    sim = simulate(robot, choreo)
+    s = summary(sim)
+    assert not s["fell"] and s["upright_min"] >= 0.95, s
+    slip = _stance_slip(robot, sim, choreo.events)
+    assert slip <= 5e-3, slip
+
+    _, _, kopts, kplan = _plan(OP3, WALK, kinematic=True)
+    kout = tmp_path / "walk_kinematic.yaml"
+    kout.write_text(choreography_text(kplan, parts, "walk_kinematic", WALK.name, kopts.key_rate,
+                                      True))
+    kchoreo = load_choreography(kout, robot)
+    ksim = simulate(robot, kchoreo, consistency=False)
+    ks = summary(ksim)
+    assert ks["fell"] or _stance_slip(robot, ksim, kchoreo.events) > slip, ks
