@@ -45,12 +45,12 @@ def _swings(down: np.ndarray) -> list[tuple[int, int]]:
     return [(a, min(b for b in lands if b > a)) for a in lifts if any(b > a for b in lands)]
 
 
-@pytest.mark.parametrize(("config", "clip"), [(OP3, WALK), (POPPY, HOP)])
+@pytest.mark.parametrize(("config", "clip"), [(OP3, WALK), (OP3, HOP)])
 def test_swings_start_and_land_at_rest_within_reach(config, clip):
-    """Every planned swing: the sole at rest (below 5 mm/s and 0.05 rad/s: a swing peaks at 0.2–0.5 m/s)
-    at lift-off and when it is back on the floor; flat on the floor (z = 0) for at least the
-    landing delay before its contact is made; at least the shortest swing long; and landing
-    within the robot's reach of its place beside the standing foot."""
+    """Every planned swing: the sole at rest (below 5 mm/s and 0.05 rad/s; a swing peaks at
+    0.2–0.5 m/s) at lift-off and when it is back on the floor; flat on the floor (z = 0) for
+    at least the landing delay before its contact is made; at least the shortest swing long;
+    and landing within the robot's reach of its place beside the standing foot."""
     robot, parts, opts, plan = _plan(config, clip)
     dt = 1.0 / opts.rate
     leg = parts.leg
@@ -82,6 +82,28 @@ def test_swings_start_and_land_at_rest_within_reach(config, clip):
             assert np.hypot(along / (opts.reach * leg), across / (opts.reach_side * leg)) \
                 <= 1.0 + 1e-6, (side, plan.t[b])
     assert n_swings >= 6
+
+
+def test_a_robot_whose_soles_leave_no_room_for_the_capture_margin_keeps_both_feet_down():
+    """The Poppy's soles are narrower than twice the solver's capture margin (zmp_margin +
+    capture_margin from its config): its plan makes every step of the walk a weight shift, both
+    feet down throughout, reported; the OP3's soles leave room, and it keeps the steps. The
+    kinematic baseline keeps the person's steps on either."""
+    for config, can in ((POPPY, False), (OP3, True)):
+        robot, parts, _, plan = _plan(config, WALK)
+        b = robot.config.control.balance
+        widths = []
+        for side in SIDES:
+            poly = parts.feet[side].polygon
+            widths.append(0.5 * float(np.ptp(poly[:, 1])))  # (the shipped soles: rectangles)
+        assert parts.one_foot_room == pytest.approx(min(widths) - b.zmp_margin
+                                                    - b.capture_margin, abs=2e-3)
+        assert (parts.one_foot_room > 0) == can
+        down = all(bool(plan.down[s].all()) for s in SIDES)
+        assert down != can
+        assert any(c.what == "no single support" for c in plan.changes) != can
+        _, _, _, kin = _plan(config, WALK, kinematic=True)
+        assert not all(bool(kin.down[s].all()) for s in SIDES)
 
 
 def _stance_slip(robot, rec, events) -> float:

@@ -63,7 +63,9 @@ class Options:
     # solver holds it within control.balance.max_tilt, and a base at that bound leaves the
     # feet and the CoM too few joints)
     head_tilt: float = 0.1  # rad: the head's roll and pitch against the pelvis at most
-    twist: float = 0.3  # rad: pelvis yaw at most this far from the feet's
+    twist: float = 0.3  # rad: pelvis yaw at most this far from the feet's …
+    hip_turn: float = 0.85  # … and within this share of each hip's yaw range
+    # (`Parts.yaw_range`) from its foot's (the rest is the solver's to balance with)
     lead_in: float = 1.0  # s standing still as in the first frame before the clip
     lead_out: float = 0.5  # s … as in the last frame after it
     land_delay: float = 0.08  # s between the foot's path reaching the floor and its contact
@@ -121,12 +123,31 @@ def _person(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options
                                 mirror=opts.mirror), opts.lead_in, opts.lead_out)
     schedule = detect(person, parts.leg, Thresholds())
     changes = list(schedule.changes)
+    if not opts.kinematic and parts.one_foot_room < 0:
+        _both_feet_down(schedule, parts, changes)
     if not opts.kinematic and opts.min_swing > 0:
         person, schedule = _slow_swings(person, schedule,
                                         opts.min_swing * np.sqrt(parts.leg / GRAVITY), changes)
     if not opts.kinematic and opts.dwell > 0:
         person, schedule = _dwell(person, schedule, opts.dwell, changes)
     return person, schedule, changes
+
+
+def _both_feet_down(schedule: Schedule, parts: Parts, changes: list[Change]) -> None:
+    """A robot whose soles leave no room for the solver's capture margin cannot stand on one
+    foot (`Parts.one_foot_room`): every step of the person becomes a weight shift, both feet
+    down throughout (reported)."""
+    t = schedule.t
+    lifts = sum(1 for side in SIDES for _, _, down in schedule.phases(side) if not down)
+    if not lifts:
+        return
+    for side in SIDES:
+        schedule.robot[side][:] = True
+    changes.append(Change(float(t[0]), float(t[-1]), "no single support",
+                          f"the robot's soles are {1e3 * -parts.one_foot_room:.0f} mm too narrow "
+                          "for the solver's capture margin on one foot (control.balance "
+                          f"zmp_margin + capture_margin): the {lifts} steps done with both feet "
+                          "down"))
 
 
 def _pelvis_height(person: Person, t: np.ndarray, leg: float, opts: Options,
@@ -183,15 +204,24 @@ def _turns(person: Person, parts: Parts, feet_t: dict[str, FootPath], t: np.ndar
     pelvis_rpy = _resample(person.t, _rpy(person.turns["pelvis"]), t)
     feet_yaw = 0.5 * (feet_t["left"].yaw + feet_t["right"].yaw) - 0.5 * (
         feet_t["left"].yaw[0] + feet_t["right"].yaw[0])
+    lo, hi = feet_yaw - opts.twist, feet_yaw + opts.twist
+    if parts.yaw_range is not None:  # each foot's yaw against the pelvis within its hip's range
+        for side in SIDES:
+            turned = feet_t[side].yaw - feet_t[side].yaw[0]
+            a, b = parts.yaw_range[side]
+            lo = np.maximum(lo, turned - opts.hip_turn * b)
+            hi = np.minimum(hi, turned - opts.hip_turn * a)
+        mid = 0.5 * (lo + hi)
+        lo, hi = np.minimum(lo, mid), np.maximum(hi, mid)  # none fits every bound: halfway
     limited = np.column_stack([np.clip(pelvis_rpy[:, 0], -opts.tilt, opts.tilt),
                                np.clip(pelvis_rpy[:, 1], -opts.tilt, opts.tilt),
-                               np.clip(pelvis_rpy[:, 2], feet_yaw - opts.twist,
-                                       feet_yaw + opts.twist)])
+                               np.clip(pelvis_rpy[:, 2], lo, hi)])
     if np.max(np.abs(limited - pelvis_rpy)) > 0.05:
         k = np.flatnonzero(np.max(np.abs(limited - pelvis_rpy), axis=1) > 0.05)
         changes.append(Change(float(t[k[0]]), float(t[k[-1]]), "pelvis turn",
                               f"the pelvis turned up to {np.max(np.abs(pelvis_rpy[:, 2])):.2f} "
-                              f"rad: held within ±{opts.twist:g} rad of the feet, tilt within "
+                              f"rad: held within ±{opts.twist:g} rad of the feet (and the "
+                              f"hips' yaw ranges), tilt within "
                               f"±{opts.tilt:g} rad"))
     pelvis_rpy = limited
     head_rpy = None

@@ -9,8 +9,10 @@ import numpy as np
 import pinocchio as pin
 
 from robotd.core.errors import UserError
+from robotd.core.geometry import convex_hull
 from robotd.model.robot import Contact, Robot
 from robotd.model.stance import _side
+from robotd.solver.consistency import signed_margin
 
 SIDES = ("left", "right")
 
@@ -26,6 +28,14 @@ class Parts:
     placement: dict[str, pin.SE3]  # frame name → start placement
     com: np.ndarray
     leg: float  # m, hip joint to sole along the chain (straight)
+    # m: how far the capture point can be inside one sole (from its centre to its nearest edge,
+    # the narrower foot) beyond the margin the solver keeps it inside the support
+    # (control.balance zmp_margin + capture_margin); negative: the robot cannot stand on one
+    # foot under its solver (every tick on one foot would need the capture point off the sole)
+    one_foot_room: float = float("inf")
+    # side → (least, most) yaw of the sole against the base its joints about the vertical allow
+    # from the start pose (rad; None: no joint range bounds it)
+    yaw_range: dict[str, tuple[float, float]] | None = None
 
     def sole(self, side: str) -> pin.SE3:
         return self.placement[self.feet[side].frame]
@@ -83,7 +93,38 @@ def find_parts(robot: Robot, given: dict[str, str]) -> Parts:
     com = pin.centerOfMass(model, data, robot.q0).copy()
     leg = float(np.mean([_chain_length(model, model.createData(), robot.q0, feet[s].frame_id)
                          for s in SIDES]))
-    return Parts(feet, hands, head, pelvis, placement, com, leg)
+    balance = robot.config.control.balance
+    room = min(_half_width(feet[s].polygon) for s in SIDES) - (balance.zmp_margin
+                                                                + balance.capture_margin)
+    ranges = {s: _yaw_range(robot, data, feet[s].frame_id) for s in SIDES}
+    yaw_range = None if any(r is None for r in ranges.values()) else ranges
+    return Parts(feet, hands, head, pelvis, placement, com, leg, room, yaw_range)
+
+
+def _yaw_range(robot: Robot, data: pin.Data, fid: int, vertical: float = 0.8
+               ) -> tuple[float, float] | None:
+    """How far the sole can turn about the vertical against the base at the start pose: the sum,
+    over the joints of its chain whose axis is within acos(`vertical`) of the vertical, of each
+    one's range from its start angle (turned into the sole's yaw by the axis's sign); None when
+    there is no such joint or its range is unbounded."""
+    model = robot.model
+    pin.computeJointJacobians(model, data, robot.q0)
+    jac = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+    lo, hi, found = 0.0, 0.0, False
+    for joint in robot.joints:
+        wz = float(jac[5, joint.idx_v])
+        if abs(wz) < vertical:
+            continue
+        q0 = float(robot.q0[joint.idx_q])
+        a, b = wz * (joint.lower - q0), wz * (joint.upper - q0)
+        lo, hi, found = lo + min(a, b), hi + max(a, b), True
+    return (lo, hi) if found and np.isfinite(lo) and np.isfinite(hi) else None
+
+
+def _half_width(polygon: np.ndarray) -> float:
+    """The distance from a sole polygon's centroid to its nearest edge."""
+    hull = convex_hull(np.asarray(polygon, dtype=float))
+    return max(0.0, signed_margin(hull, hull.mean(axis=0)))
 
 
 def _base_link(model: pin.Model) -> str:
