@@ -162,9 +162,11 @@ def test_hop_segment_is_done_with_both_feet_down(tmp_path):
 
 
 def test_mirror_swaps_the_feet(tmp_path):
+    # (kinematic: planned, the Poppy keeps both feet down, its soles too narrow for one foot)
     clip = write_clip(tmp_path / "lift.bvh", lift_left, 2.5)
-    _, rep = _retarget(tmp_path, POPPY, clip, "--no-solve", name="plain")
-    _, mir = _retarget(tmp_path, POPPY, clip, "--mirror", "--no-solve", name="mirrored")
+    _, rep = _retarget(tmp_path, POPPY, clip, "--no-solve", "--kinematic", name="plain")
+    _, mir = _retarget(tmp_path, POPPY, clip, "--mirror", "--no-solve", "--kinematic",
+                       name="mirrored")
     assert {e["foot"] for e in rep["contacts_robot"]} == {"left"}
     assert {e["foot"] for e in mir["contacts_robot"]} == {"right"}
     assert [e["t"] for e in rep["contacts_robot"]] == [e["t"] for e in mir["contacts_robot"]]
