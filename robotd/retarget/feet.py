@@ -93,12 +93,14 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                 out[side] = path(side)
                 shortened.append((float(t[k]), float(np.linalg.norm(d))))
         if shortened:
+            n = len(shortened)
             changes.append(Change(shortened[0][0], shortened[-1][0], "steps clamped",
-                                  f"{len(shortened)} steps landed up to "
-                                  f"{1e3 * max(f for _, f in shortened):.0f} mm from their "
-                                  f"place beside the standing foot, more than the robot's reach "
-                                  f"({1e3 * reach[0]:.0f} mm along the standing foot, "
-                                  f"{1e3 * reach[1]:.0f} mm across): shortened to it"))
+                                  f"{n} step{'s' if n > 1 else ''} landed beyond the robot's "
+                                  "reach from the place beside the standing foot (an ellipse "
+                                  f"{1e3 * reach[0]:.0f} mm along the standing foot, "
+                                  f"{1e3 * reach[1]:.0f} mm across; up to "
+                                  f"{1e3 * max(f for _, f in shortened):.0f} mm from that "
+                                  "place): shortened to it"))
     return out
 
 

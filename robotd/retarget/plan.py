@@ -412,8 +412,8 @@ def _slow_swings(person: Person, schedule: Schedule, min_swing: float, changes: 
     if not slowed:
         return person, schedule
     return _retimed(person, schedule, index, changes, Change(
-        0.0, 0.0, "swings slowed", f"{slowed} swings shorter than {min_swing:.2f} s slowed to "
-        f"it ({added * dt:.1f} s added)"))
+        0.0, 0.0, "swings slowed", f"{slowed} swing{'s' if slowed > 1 else ''} shorter than "
+        f"{min_swing:.2f} s slowed to it ({added * dt:.1f} s added)"))
 
 
 def _smooth(x: np.ndarray, n: int) -> np.ndarray:

@@ -149,8 +149,10 @@ def lines(report: dict) -> list[str]:
         out.append(f"  valid {report['valid_ticks']}/{report['ticks']} ticks, corrected "
                    f"{report['corrected_ticks']}, min ZMP margin "
                    f"{report['zmp_margin_min_mm']:.1f} mm (planned "
-                   f"{report['plan_zmp_margin_min_mm']:.1f} mm); contacts made with the "
-                   f"sole at most {report['touchdown_height_max_mm']:.1f} mm off the floor")
+                   f"{report['plan_zmp_margin_min_mm']:.1f} mm)"
+                   + (f"; contacts made with the sole at most "
+                      f"{report['touchdown_height_max_mm']:.1f} mm off the floor"
+                      if report["touchdowns"] else ""))
     lifts = sum(1 for e in report["contacts_robot"] if not e["down"])
     plifts = sum(1 for e in report["contacts_person"] if not e["down"])
     out.append(f"  steps: {lifts} lift-offs (the person: {plifts})"
