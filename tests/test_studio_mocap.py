@@ -106,10 +106,20 @@ def test_the_person_plays_is_retargeted_and_the_result_edited_and_saved(tmp_path
         assert panel.t == paused_t and np.array_equal(panel.figure.segments, paused)
         # the page's timeline moved to the clip's end: the person drawn there, its own pose
         end = panel.skeleton.duration
-        _clip_slider_to_end(driver, end)
-        _wait("the timeline at the clip's end", lambda: abs(panel.t - end) < 1e-6)
-        _wait("the person drawn at the clip's end", lambda: np.allclose(
-            panel.figure.segments, panel.skeleton.segments(end)))
+
+        def at_end() -> bool:  # the timeline there, and the person drawn in that pose
+            return abs(panel.t - end) < 1e-6 and np.allclose(panel.figure.segments,
+                                                             panel.skeleton.segments(end))
+
+        # (a slow browser may deliver the click's own value after the End key's: End again)
+        t0 = time.monotonic()
+        while not at_end():
+            assert time.monotonic() - t0 < HANG, f"never: the person drawn at the clip's end " \
+                                                 f"(the clip's time {panel.t} s)"
+            _clip_slider_to_end(driver, end)
+            deadline = time.monotonic() + 5.0
+            while not at_end() and time.monotonic() < deadline:
+                time.sleep(0.2)
         assert not np.allclose(panel.figure.segments, paused)  # (a pose of its own)
         # drawn in the page: with nothing else moving (the solver frozen, the clip paused),
         # hiding the person's scene node changes the picture
