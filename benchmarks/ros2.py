@@ -138,6 +138,17 @@ def dds(seconds: float, rate: float, solver: str, bridge_nice: int = 10,
 FLOOD_SECONDS = 10.0
 
 
+def overruns(sock: Path | str) -> tuple[int, int]:
+    """The daemon's (overruns, ticks) so far, from its status."""
+    st = request(str(sock), {"cmd": "status"})
+    return int(st.get("overruns") or 0), int(st.get("ticks") or 0)
+
+
+def per_mille(a: tuple[int, int], b: tuple[int, int]) -> float:
+    """Periods skipped per 1000 ticks between two `overruns` readings."""
+    return round(1000 * (b[0] - a[0]) / max(1, b[1] - a[1]), 3)
+
+
 def flood_case(node, sock: Path, seconds: float, flood_hz: float = 0.0,
                flood_rounds: int = 3) -> dict:
     """The loop's overruns (periods skipped) per 1000 ticks over `seconds` each: at rest; while
@@ -151,11 +162,7 @@ def flood_case(node, sock: Path, seconds: float, flood_hz: float = 0.0,
     from rclpy.serialization import serialize_message
 
     def counters() -> tuple[int, int]:
-        st = request(str(sock), {"cmd": "status"})
-        return int(st.get("overruns") or 0), int(st.get("ticks") or 0)
-
-    def per_mille(a: tuple[int, int], b: tuple[int, int]) -> float:
-        return round(1000 * (b[0] - a[0]) / max(1, b[1] - a[1]), 3)
+        return overruns(sock)
 
     pub = node.create_publisher(PoseStamped, "robotd/target/right_hand", 10)
     nobody = node.create_publisher(PoseStamped, "robotd_bench/nobody", 10)

@@ -82,12 +82,9 @@ def through_socket(solver: str, seconds: float, hz: float, rounds: int, nice: in
         sock = str(tmp / "robotd.sock")
         try:
             def counters() -> tuple[int, int]:
-                st = request(sock, {"cmd": "status"})
-                return int(st.get("overruns") or 0), int(st.get("ticks") or 0)
+                return ros2_bench.overruns(sock)
 
-            def per_mille(a: tuple[int, int], b: tuple[int, int]) -> float:
-                return round(1000 * (b[0] - a[0]) / max(1, b[1] - a[1]), 3)
-
+            per_mille = ros2_bench.per_mille
             out, sums = [], np.zeros((2, 2))
             for _ in range(max(1, rounds)):
                 a = counters()

@@ -328,12 +328,12 @@ def _project(poly: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 def capture_point(com: np.ndarray, dt: float, z_c: float) -> np.ndarray:
     """The capture point c + ċ/ω (ω = sqrt(g / z_c)) of a CoM path (T × 2) sampled every `dt` s."""
-    return com + np.gradient(com, dt, axis=0) / np.sqrt(9.81 / z_c)
+    return com + np.gradient(com, dt, axis=0) / np.sqrt(GRAVITY / z_c)
 
 
 def _cart_table_zmp(com: np.ndarray, dt: float, z_c: float) -> np.ndarray:
     acc = np.gradient(np.gradient(com, dt, axis=0), dt, axis=0)
-    return com - z_c / 9.81 * acc
+    return com - z_c / GRAVITY * acc
 
 
 def _dwell(person: Person, schedule: Schedule, dwell: float, changes: list[Change]
