@@ -16,7 +16,7 @@ from robotd.recording.generate import generate
 from robotd.retarget.bvh import read_bvh
 from robotd.retarget.feet import SIDES
 from robotd.retarget.plan import Options, make_plan
-from robotd.retarget.report import touchdowns
+from robotd.retarget.report import steps, touchdowns
 from robotd.retarget.robot_parts import find_parts
 from robotd.retarget.skeleton_map import resolve
 from robotd.retarget.write import choreography_text
@@ -82,6 +82,23 @@ def test_swings_start_and_land_at_rest_within_reach(config, clip):
             assert np.hypot(along / (opts.reach * leg), across / (opts.reach_side * leg)) \
                 <= 1.0 + 1e-6, (side, plan.t[b])
     assert n_swings >= 6
+
+
+@pytest.mark.parametrize("clip", [WALK, HOP])
+def test_the_op3_lands_where_the_scaled_person_did(clip):
+    """Every planned landing of the whole clip within 2 cm of where the scaled person's foot
+    landed (the clips' stance feet slide under the person and their steps reach further than
+    the OP3's legs: the horizontal scale is lowered until they fit, reported), and the steps
+    kept: every lift-off of the person's is one of the robot's but for the hop's flight."""
+    _, _, opts, plan = _plan(OP3, clip)
+    st = steps(plan)
+    assert len(st) >= 8
+    assert max(s.error for s in st) <= opts.land_error + 5e-3
+    shortened = [c for c in plan.changes if c.what == "steps shortened"]
+    assert len(shortened) == 1 and f"scaled by {plan.travel:.2f}" in shortened[0].detail
+    _, _, _, wide = _plan(OP3, clip, min_travel=1.0)  # the spread's scale alone: too far
+    assert wide.travel > plan.travel
+    assert max(s.error for s in steps(wide)) > 0.04
 
 
 def test_a_robot_whose_soles_leave_no_room_for_the_capture_margin_keeps_both_feet_down():

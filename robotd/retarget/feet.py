@@ -104,6 +104,20 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
     return out
 
 
+def landing_errors(paths: dict[str, FootPath], person: Person, schedule: Schedule,
+                   start: dict[str, np.ndarray], travel: float) -> np.ndarray:
+    """How far each landing of `paths` is from where the scaled person's foot landed (m), in
+    the order of the schedule's landings (empty without a step)."""
+    out = []
+    for side in SIDES:
+        mid = person_foot(person, side)[0]
+        for a, _, down in schedule.phases(side):
+            if down and a > 0:
+                place = start[side] + travel * (mid[a] - mid[0])
+                out.append(float(np.linalg.norm(paths[side].xyz[a, :2] - place)))
+    return np.array(out)
+
+
 def _side_path(t: np.ndarray, phases: list[tuple[int, int, bool]], target: np.ndarray,
                tyaw: np.ndarray, rise: np.ndarray, start: np.ndarray, start_yaw: float,
                clearance: float, max_lift: float, lift: float) -> FootPath:

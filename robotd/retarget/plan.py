@@ -23,7 +23,7 @@ import pinocchio as pin
 from robotd.core.geometry import convex_hull, polygon_area
 from robotd.retarget.bvh import Clip
 from robotd.retarget.contacts import Change, Schedule, Thresholds, detect
-from robotd.retarget.feet import SIDES, FootPath, foot_paths, person_foot
+from robotd.retarget.feet import SIDES, FootPath, foot_paths, landing_errors, person_foot
 from robotd.retarget.person import Person, make_person, padded
 from robotd.retarget.preview import GRAVITY, plan_com
 from robotd.retarget.robot_parts import Parts
@@ -68,6 +68,10 @@ class Options:
     # (`Parts.yaw_range`) from its foot's (the rest is the solver's to balance with)
     lead_in: float = 1.0  # s standing still as in the first frame before the clip
     lead_out: float = 0.5  # s … as in the last frame after it
+    land_error: float = 0.015  # m: the horizontal scale is lowered until every landing is
+    # this close to the scaled person's …
+    min_travel: float = 0.4  # … but never below this share of the scale the feet's spread
+    # needs (`step`)
     land_delay: float = 0.08  # s between the foot's path reaching the floor and its contact
 
 
@@ -242,9 +246,8 @@ def make_plan(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options) -> Plan:
     gap = float(np.linalg.norm(start["left"] - start["right"]))
     half_width = max(float(np.ptp(parts.feet[s].polygon[:, 1])) for s in SIDES) / 2
     min_gap = max(0.9 * gap, 2 * half_width + 0.01)
-    feet = foot_paths(person, schedule, start, start_yaw, travel, opts.clearance * leg,
-                      min_gap, changes, max_lift=opts.max_lift * leg,
-                      reach=(opts.reach * leg, opts.reach_side * leg))
+    feet, travel = _fit_steps(person, schedule, start, start_yaw, travel, min_gap, leg,
+                              opts, changes)
     t = np.arange(0.0, person.t[-1] + 1e-9, 1.0 / opts.rate)
     feet_t = {s: FootPath(_resample(person.t, feet[s].xyz, t), _resample(person.t,
                                                                            feet[s].yaw, t))
@@ -283,6 +286,41 @@ def _travel(person: Person, step_max: float, changes: list[Change]) -> float:
                           f"more than the robot's {1e3 * step_max:.0f} mm: every horizontal "
                           f"displacement scaled by {travel:.2f}"))
     return travel
+
+
+def _fit_steps(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
+               start_yaw: dict[str, float], travel: float, min_gap: float, leg: float,
+               opts: Options, changes: list[Change]) -> tuple[dict[str, FootPath], float]:
+    """The feet's paths, with the horizontal scale lowered (by tenths, to at most
+    `min_travel` of it) until every landing is within `land_error` of where the scaled person's
+    foot landed: a step that lands beyond the robot's reach is shortened toward the standing
+    foot, and a person's stance foot that slides (which the robot's does not follow) puts the
+    next landing further from it; a smaller scale shrinks both (reported)."""
+    first = travel
+    while True:
+        tried: list[Change] = []
+        feet = foot_paths(person, schedule, start, start_yaw, travel, opts.clearance * leg,
+                          min_gap, tried, max_lift=opts.max_lift * leg,
+                          reach=(opts.reach * leg, opts.reach_side * leg))
+        errors = landing_errors(feet, person, schedule, start, travel)
+        worst = float(errors.max()) if len(errors) else 0.0
+        if opts.kinematic or worst <= opts.land_error or \
+                travel * 0.9 < opts.min_travel * first - 1e-12:
+            break
+        travel *= 0.9
+    changes.extend(tried)
+    if travel < first:
+        why = (f"every horizontal displacement scaled by {travel:.2f}, so the robot's feet land "
+               f"where the scaled person's did (within {1e3 * worst:.0f} mm)")
+        earlier = [c for c in changes if c.what == "steps shortened"]
+        if earlier:  # the spread's scale, lowered
+            earlier[0].detail = earlier[0].detail.replace(
+                f"every horizontal displacement scaled by {first:.2f}", why)
+        else:
+            changes.append(Change(float(person.t[0]), float(person.t[-1]), "steps shortened",
+                                  f"{why} (steps that land beyond the robot's reach or after "
+                                  "a slide of the person's stance foot)"))
+    return feet, travel
 
 
 def _support(parts: Parts, feet: dict[str, FootPath], down: dict[str, np.ndarray], k: int,
