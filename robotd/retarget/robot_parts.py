@@ -12,6 +12,7 @@ from robotd.core.errors import UserError
 from robotd.core.geometry import convex_hull
 from robotd.model.robot import Contact, Robot
 from robotd.model.stance import _side
+from robotd.retarget.leg_reach import LegReach, leg_reach
 from robotd.solver.consistency import signed_margin
 
 SIDES = ("left", "right")
@@ -36,6 +37,9 @@ class Parts:
     # side → (least, most) yaw of the sole against the base its joints about the vertical allow
     # from the start pose (rad; None: no joint range bounds it)
     yaw_range: dict[str, tuple[float, float]] | None = None
+    # how far the pelvis can drop and the CoM move with both soles fixed at the start, the legs
+    # within a share of their ranges (None: not found)
+    reach: LegReach | None = None
 
     def sole(self, side: str) -> pin.SE3:
         return self.placement[self.feet[side].frame]
@@ -98,7 +102,8 @@ def find_parts(robot: Robot, given: dict[str, str]) -> Parts:
                                                                 + balance.capture_margin)
     ranges = {s: _yaw_range(robot, data, feet[s].frame_id) for s in SIDES}
     yaw_range = None if any(r is None for r in ranges.values()) else ranges
-    return Parts(feet, hands, head, pelvis, placement, com, leg, room, yaw_range)
+    reach = leg_reach(robot, [feet[s] for s in SIDES])
+    return Parts(feet, hands, head, pelvis, placement, com, leg, room, yaw_range, reach)
 
 
 def _yaw_range(robot: Robot, data: pin.Data, fid: int, vertical: float = 0.8

@@ -1,0 +1,44 @@
+"""The legs' reach with both soles down (robotd.retarget.leg_reach)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from robotd.model import load_robot
+from robotd.retarget.leg_reach import leg_reach, make_legs, pose
+from robotd.retarget.robot_parts import SIDES, find_parts
+from tests.conftest import CONFIGS
+
+
+@pytest.mark.parametrize("config", ["op3", "poppy_humanoid"])
+def test_found_drop_keeps_the_joints_in_range_and_the_soles_in_place(config):
+    robot = load_robot(CONFIGS / f"{config}.yaml")
+    feet = [find_parts(robot, {}).feet[s] for s in SIDES]
+    reach = leg_reach(robot, feet)
+    assert 0.0 < reach.drop < robot.q0[2]
+    legs = make_legs(robot, feet, reach.share)
+    model, data = robot.model, robot.model.createData()
+    com0 = pin.centerOfMass(model, data, robot.q0)[:2].copy()
+    q = pose(legs, com0, -reach.drop)
+    assert q is not None
+    pin.framesForwardKinematics(model, data, q)
+    assert q[2] == pytest.approx(robot.q0[2] - reach.drop, abs=1e-5)
+    for joint in robot.joints:  # every joint within its range, and within the share of its room
+        a, q_0 = float(q[joint.idx_q]), float(robot.q0[joint.idx_q])
+        assert joint.lower <= a <= joint.upper, joint.name
+        assert q_0 - reach.share * (q_0 - joint.lower) - 1e-9 <= a, joint.name
+        assert a <= q_0 + reach.share * (joint.upper - q_0) + 1e-9, joint.name
+    start = model.createData()
+    pin.framesForwardKinematics(model, start, robot.q0)
+    for c in feet:  # the soles where they were, flat as they were
+        now, was = data.oMf[c.frame_id], start.oMf[c.frame_id]
+        assert np.linalg.norm(now.translation - was.translation) < 1e-4
+        assert np.linalg.norm(pin.log3(now.rotation.T @ was.rotation)) < 1e-4
+    assert np.linalg.norm(pin.centerOfMass(model, data, q)[:2] - com0) < 1e-4
+    # a little deeper is out of reach; the CoM box holds the start and shrinks no wider lower
+    assert pose(legs, com0, -reach.drop - 2e-3) is None
+    box = reach.box(0.0)
+    assert box[0] <= 0.0 <= box[1] and box[2] <= 0.0 <= box[3]
+    assert np.all(reach.box(10.0) == reach.box(reach.drop))
