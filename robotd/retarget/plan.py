@@ -150,25 +150,33 @@ def _both_feet_down(schedule: Schedule, parts: Parts, changes: list[Change]) -> 
                           "down"))
 
 
-def _pelvis_height(person: Person, t: np.ndarray, leg: float, opts: Options,
+def _pelvis_height(person: Person, t: np.ndarray, parts: Parts, opts: Options,
                    changes: list[Change]) -> np.ndarray:
-    """The pelvis's rise over time, held within the height bounds (a change when it was)."""
+    """The pelvis's rise over time, held within the height bounds and (planned) the drop the
+    legs can make with both soles down (`Parts.reach`; a change when it was)."""
+    leg = parts.leg
     pelvis = person["pelvis"]
-    dz = np.clip(_resample(person.t, pelvis[:, 2] - pelvis[0, 2], t),
-                 -opts.height_down * leg, opts.height_up * leg)
-    if float(dz.min()) <= -opts.height_down * leg + 1e-9 or \
-            float(dz.max()) >= opts.height_up * leg - 1e-9:
+    down = opts.height_down * leg
+    legs = not opts.kinematic and parts.reach is not None and parts.reach.drop < down
+    if legs:
+        down = parts.reach.drop
+    dz = np.clip(_resample(person.t, pelvis[:, 2] - pelvis[0, 2], t), -down, opts.height_up * leg)
+    if float(dz.min()) <= -down + 1e-9 or float(dz.max()) >= opts.height_up * leg - 1e-9:
+        why = (f" (the legs' reach with both soles down: {1e3 * down:.0f} mm within "
+               f"{100 * parts.reach.share:.0f} % of their ranges, less than "
+               f"{opts.height_down:g} leg lengths)" if legs else "")
         changes.append(Change(float(t[0]), float(t[-1]), "pelvis height",
-                              f"held within {-opts.height_down * leg * 1e3:.0f} to "
-                              f"+{opts.height_up * leg * 1e3:.0f} mm of the start height"))
+                              f"held within {-down * 1e3:.0f} to "
+                              f"+{opts.height_up * leg * 1e3:.0f} mm of the start height{why}"))
     return dz
 
 
 def _balance(parts: Parts, feet_t: dict[str, FootPath], down: dict, t: np.ndarray,
-             pc: np.ndarray, opts: Options) -> tuple[np.ndarray, ...]:
+             pc: np.ndarray, opts: Options, dz: np.ndarray, changes: list[Change]
+             ) -> tuple[np.ndarray, ...]:
     """The CoM (xy), the ZMP, its reference, its margin and the capture point's in the true
     support polygons: the person's CoM as it was (kinematic), else planned over the shrunk
-    support."""
+    support (where both feet are down, within the legs' reach: `_reach_box`)."""
     com0 = parts.com
     lag = opts.lag * np.sqrt(float(com0[2]) / GRAVITY)
     polys = [_support(parts, feet_t, down, k, (lag, opts.lead), t) for k in range(len(t))]
@@ -177,14 +185,86 @@ def _balance(parts: Parts, feet_t: dict[str, FootPath], down: dict, t: np.ndarra
         com_xy, zmp_ref = pc, pc
         zmp = _cart_table_zmp(pc, 1.0 / opts.rate, float(com0[2]))
     else:
-        zmp_ref = np.array([_project(shrink(p, opts.margin), x) for p, x in zip(polys, pc,
-                                                                               strict=True)])
+        boxes = _reach_box(parts, feet_t, polys, t, dz)
+        zmp_ref = np.array([_project(_clip_box(shrink(p, opts.margin), b), x)
+                            for p, b, x in zip(polys, boxes, pc, strict=True)])
+        _reach_change(parts, polys, boxes, pc, t, opts, changes)
         zmp_ref = _smooth(zmp_ref, int(round(opts.smooth * opts.rate)))
         com_xy, zmp = plan_com(zmp_ref, 1.0 / opts.rate, float(com0[2]), com0[:2])
     margin = np.array([signed_margin(p, z) for p, z in zip(true_polys, zmp, strict=True)])
     xi = capture_point(com_xy, 1.0 / opts.rate, float(com0[2]))
     capture = np.array([signed_margin(p, x) for p, x in zip(true_polys, xi, strict=True)])
     return com_xy, zmp, zmp_ref, margin, capture
+
+
+def _reach_box(parts: Parts, feet: dict[str, FootPath], polys: list[np.ndarray],
+               t: np.ndarray, dz: np.ndarray) -> list[np.ndarray | None]:
+    """Per sample, where the CoM can go (least x, most x, least y, most y; world) when the
+    support is both soles (`Parts.reach` at that sample's pelvis drop, moved with the feet's
+    midpoint), else None."""
+    reach = parts.reach
+    if reach is None:
+        return [None] * len(t)
+    mid0 = 0.5 * sum(parts.sole(s).translation[:2] for s in SIDES)
+    box = reach.box(np.maximum(-dz, 0.0))
+    out: list[np.ndarray | None] = []
+    for k in range(len(t)):
+        if not _both_in(polys[k], parts, feet, k):
+            out.append(None)
+            continue
+        centre = parts.com[:2] + 0.5 * (feet["left"].xyz[k, :2] + feet["right"].xyz[k, :2]) - mid0
+        out.append(np.array([centre[0] + box[k, 0], centre[0] + box[k, 1],
+                             centre[1] + box[k, 2], centre[1] + box[k, 3]]))
+    return out
+
+
+def _both_in(poly: np.ndarray, parts: Parts, feet: dict[str, FootPath], k: int) -> bool:
+    """Whether a support polygon holds both soles (each sole's centre inside it)."""
+    for side in SIDES:
+        centre = feet[side].xyz[k, :2] + np.mean(parts.feet[side].polygon, axis=0)
+        if signed_margin(poly, centre) < 0:
+            return False
+    return True
+
+
+def _clip_box(poly: np.ndarray, box: np.ndarray | None) -> np.ndarray:
+    """A convex polygon cut to a box (least x, most x, least y, most y); the polygon itself
+    when there is no box or nothing of it is inside."""
+    if box is None or len(poly) < 3:
+        return poly
+    pts = np.asarray(poly, dtype=float)
+    for axis, bound, sign in ((0, box[0], 1.0), (0, box[1], -1.0), (1, box[2], 1.0),
+                              (1, box[3], -1.0)):
+        kept = []
+        for a, b in zip(pts, np.roll(pts, -1, axis=0), strict=True):
+            da, db = sign * (a[axis] - bound), sign * (b[axis] - bound)
+            if da >= 0:
+                kept.append(a)
+            if da * db < 0:
+                kept.append(a + da / (da - db) * (b - a))
+        if len(kept) < 3:
+            return poly
+        pts = np.array(kept)
+    return pts if polygon_area(pts) > 1e-10 else poly
+
+
+def _reach_change(parts: Parts, polys: list[np.ndarray], boxes: list[np.ndarray | None],
+                  pc: np.ndarray, t: np.ndarray, opts: Options, changes: list[Change]) -> None:
+    """A change when the legs' reach moved the ZMP reference more than 1 mm."""
+    moved = np.array([b is not None and float(np.linalg.norm(
+        _project(_clip_box(shrink(p, opts.margin), b), x)
+        - _project(shrink(p, opts.margin), x))) > 1e-3
+        for p, b, x in zip(polys, boxes, pc, strict=True)])
+    if not moved.any() or parts.reach is None:
+        return
+    k = np.flatnonzero(moved)
+    b = parts.reach.com_box[0]
+    changes.append(Change(float(t[k[0]]), float(t[k[-1]]), "CoM reach",
+                          f"with both feet down the CoM kept where the legs reach within "
+                          f"{100 * parts.reach.share:.0f} % of their ranges ({1e3 * b[0]:.0f} "
+                          f"to +{1e3 * b[1]:.0f} mm forward, {1e3 * b[2]:.0f} to "
+                          f"+{1e3 * b[3]:.0f} mm sideways standing; less lower): "
+                          f"{len(k) / opts.rate:.1f} s of the person's sway held in"))
 
 
 def _hands(person: Person, parts: Parts, t: np.ndarray) -> dict[str, np.ndarray]:
@@ -257,8 +337,9 @@ def make_plan(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options) -> Plan:
                    for s in SIDES}
     com0 = parts.com
     pc = com0[:2] + travel * _resample(person.t, person.com[:, :2] - person.com[0, :2], t)
-    dz = _pelvis_height(person, t, leg, opts, changes)
-    com_xy, zmp, zmp_ref, margin, capture = _balance(parts, feet_t, down, t, pc, opts)
+    dz = _pelvis_height(person, t, parts, opts, changes)
+    com_xy, zmp, zmp_ref, margin, capture = _balance(parts, feet_t, down, t, pc, opts, dz,
+                                                     changes)
     com = np.column_stack([com_xy, com0[2] + dz])
     hands = _hands(person, parts, t)
     pelvis_rpy, head_rpy = _turns(person, parts, feet_t, t, opts, changes)
