@@ -236,6 +236,11 @@ def _clip_box(poly: np.ndarray, box: np.ndarray | None) -> np.ndarray:
     when there is no box or nothing of it is inside."""
     if box is None or len(poly) < 3:
         return poly
+    box = np.array(box, dtype=float)
+    for lo, hi in ((0, 1), (2, 3)):  # a box of no width (a robot that cannot sway that way
+        # with both soles down): a 2 mm one about its middle, so the cut keeps an area
+        mid, half = 0.5 * (box[lo] + box[hi]), max(0.5 * (box[hi] - box[lo]), 1e-3)
+        box[lo], box[hi] = mid - half, mid + half
     pts = np.asarray(poly, dtype=float)
     for axis, bound, sign in ((0, box[0], 1.0), (0, box[1], -1.0), (1, box[2], 1.0),
                               (1, box[3], -1.0)):
