@@ -42,3 +42,18 @@ def test_found_drop_keeps_the_joints_in_range_and_the_soles_in_place(config):
     box = reach.box(0.0)
     assert box[0] <= 0.0 <= box[1] and box[2] <= 0.0 <= box[3]
     assert np.all(reach.box(10.0) == reach.box(reach.drop))
+
+
+def test_a_reach_box_of_no_width_cuts_the_support_to_a_strip():
+    """A robot that cannot sway sideways with both soles down (no ankle roll): the ZMP
+    reference's support is cut to a 2 mm strip about the box's middle, not left whole."""
+    from robotd.core.geometry import polygon_area
+    from robotd.retarget.plan import _clip_box
+
+    square = np.array([[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05], [-0.05, 0.05]])
+    cut = _clip_box(square, np.array([-0.02, 0.03, 0.01, 0.01]))
+    assert polygon_area(cut) > 0
+    assert cut[:, 1].min() == pytest.approx(0.009) and cut[:, 1].max() == pytest.approx(0.011)
+    assert cut[:, 0].min() == pytest.approx(-0.02) and cut[:, 0].max() == pytest.approx(0.03)
+    away = _clip_box(square, np.array([0.2, 0.3, 0.0, 0.01]))  # nothing of it inside: whole
+    assert np.array_equal(away, square)
