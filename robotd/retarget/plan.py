@@ -390,7 +390,7 @@ def _fit_steps(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                           reach=(opts.reach * leg, opts.reach_side * leg))
         errors = landing_errors(feet, person, schedule, start, travel)
         worst = float(errors.max()) if len(errors) else 0.0
-        if opts.kinematic or worst <= opts.land_error or \
+        if worst <= opts.land_error or \
                 travel * 0.9 < opts.min_travel * first - 1e-12:
             break
         travel *= 0.9
