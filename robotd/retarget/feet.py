@@ -61,7 +61,7 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
     targets, yaws, rises = {}, {}, {}
     for side in SIDES:
         mid, rise, yaw = person_foot(person, side)
-        targets[side] = start[side] + travel * (mid - mid[0])
+        targets[side] = person_place(mid, start[side], travel)
         yaws[side] = start_yaw[side] + np.clip(yaw - yaw[0], -max_yaw, max_yaw)
         rises[side] = rise
     heading = 0.5 * (yaws["left"] + yaws["right"])  # the robot's feet's (bounded) heading
@@ -110,12 +110,17 @@ def landing_errors(paths: dict[str, FootPath], person: Person, schedule: Schedul
     the order of the schedule's landings (empty without a step)."""
     out = []
     for side in SIDES:
-        mid = person_foot(person, side)[0]
+        place = person_place(person_foot(person, side)[0], start[side], travel)
         for a, _, down in schedule.phases(side):
             if down and a > 0:
-                place = start[side] + travel * (mid[a] - mid[0])
-                out.append(float(np.linalg.norm(paths[side].xyz[a, :2] - place)))
+                out.append(float(np.linalg.norm(paths[side].xyz[a, :2] - place[a])))
     return np.array(out)
+
+
+def person_place(mid: np.ndarray, start: np.ndarray, travel: float) -> np.ndarray:
+    """Where the scaled person's foot is (frames × 2), from its path `mid` (`person_foot`):
+    the robot's start place plus the person's horizontal displacement scaled by `travel`."""
+    return start + travel * (mid - mid[0])
 
 
 def _side_path(t: np.ndarray, phases: list[tuple[int, int, bool]], target: np.ndarray,

@@ -23,7 +23,14 @@ import pinocchio as pin
 from robotd.core.geometry import convex_hull, polygon_area
 from robotd.retarget.bvh import Clip
 from robotd.retarget.contacts import Change, Schedule, Thresholds, detect
-from robotd.retarget.feet import SIDES, FootPath, foot_paths, landing_errors, person_foot
+from robotd.retarget.feet import (
+    SIDES,
+    FootPath,
+    foot_paths,
+    landing_errors,
+    person_foot,
+    person_place,
+)
 from robotd.retarget.person import Person, make_person, padded
 from robotd.retarget.preview import GRAVITY, plan_com
 from robotd.retarget.robot_parts import Parts
@@ -192,7 +199,7 @@ def _balance(parts: Parts, feet_t: dict[str, FootPath], down: dict, t: np.ndarra
         boxes = _reach_box(parts, feet_t, polys, t, dz)
         zmp_ref = np.array([_project(_clip_box(shrink(p, opts.margin), b), x)
                             for p, b, x in zip(polys, boxes, pc, strict=True)])
-        _reach_change(parts, polys, boxes, pc, t, opts, changes)
+        _reach_change(parts, polys, boxes, pc, zmp_ref, t, opts, changes)
         zmp_ref = _smooth(zmp_ref, int(round(opts.smooth * opts.rate)))
         com_xy, zmp = plan_com(zmp_ref, 1.0 / opts.rate, float(com0[2]), com0[:2])
     margin = np.array([signed_margin(p, z) for p, z in zip(true_polys, zmp, strict=True)])
@@ -258,12 +265,13 @@ def _clip_box(poly: np.ndarray, box: np.ndarray | None) -> np.ndarray:
 
 
 def _reach_change(parts: Parts, polys: list[np.ndarray], boxes: list[np.ndarray | None],
-                  pc: np.ndarray, t: np.ndarray, opts: Options, changes: list[Change]) -> None:
-    """A change when the legs' reach moved the ZMP reference more than 1 mm."""
+                  pc: np.ndarray, zmp_ref: np.ndarray, t: np.ndarray, opts: Options,
+                  changes: list[Change]) -> None:
+    """A change when the legs' reach (`boxes`) moved the ZMP reference (`zmp_ref`, before
+    smoothing) more than 1 mm from the person's CoM projected into the shrunk support."""
     moved = np.array([b is not None and float(np.linalg.norm(
-        _project(_clip_box(shrink(p, opts.margin), b), x)
-        - _project(shrink(p, opts.margin), x))) > 1e-3
-        for p, b, x in zip(polys, boxes, pc, strict=True)])
+        z - _project(shrink(p, opts.margin), x))) > 1e-3
+        for p, b, x, z in zip(polys, boxes, pc, zmp_ref, strict=True)])
     if not moved.any() or parts.reach is None:
         return
     k = np.flatnonzero(moved)
@@ -325,14 +333,14 @@ def make_plan(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options) -> Plan:
     change made to what the person did."""
     person, schedule, changes = _person(clip, m, parts, opts)
     leg = parts.leg
-    travel = _travel(person, leg * opts.step, changes)
+    travel, spread = _travel(person, leg * opts.step)
     start = {s: parts.sole(s).translation[:2].copy() for s in SIDES}
     start_yaw = {s: float(pin.rpy.matrixToRpy(parts.sole(s).rotation)[2]) for s in SIDES}
     gap = float(np.linalg.norm(start["left"] - start["right"]))
     half_width = max(float(np.ptp(parts.feet[s].polygon[:, 1])) for s in SIDES) / 2
     min_gap = max(0.9 * gap, 2 * half_width + 0.01)
-    feet, travel = _fit_steps(person, schedule, start, start_yaw, travel, min_gap, leg,
-                              opts, changes)
+    feet, travel = _fit_steps(person, schedule, start, start_yaw, (travel, spread), min_gap,
+                              leg, opts, changes)
     t = np.arange(0.0, person.t[-1] + 1e-9, 1.0 / opts.rate)
     feet_t = {s: FootPath(_resample(person.t, feet[s].xyz, t), _resample(person.t,
                                                                            feet[s].yaw, t))
@@ -340,8 +348,8 @@ def make_plan(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options) -> Plan:
     down = _late_landings({s: _nearest(person.t, schedule.robot[s], t) for s in SIDES},
                           int(round(opts.land_delay * opts.rate)))
     person_down = {s: _nearest(person.t, schedule.person[s], t) for s in SIDES}
-    person_feet = {s: start[s] + travel * _resample(person.t, person_foot(person, s)[0]
-                                                    - person_foot(person, s)[0][0], t)
+    person_feet = {s: _resample(person.t, person_place(person_foot(person, s)[0], start[s],
+                                                      travel), t)
                    for s in SIDES}
     com0 = parts.com
     pc = com0[:2] + travel * _resample(person.t, person.com[:, :2] - person.com[0, :2], t)
@@ -359,30 +367,30 @@ def make_plan(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options) -> Plan:
     return plan
 
 
-def _travel(person: Person, step_max: float, changes: list[Change]) -> float:
-    """The horizontal scale that keeps the feet within `step_max` of each other."""
+def _travel(person: Person, step_max: float) -> tuple[float, str | None]:
+    """The horizontal scale that keeps the feet within `step_max` of each other, and why it
+    is below 1 (None: it is 1)."""
     dl = person["left_ankle"][:, :2] - person["left_ankle"][0, :2]
     dr = person["right_ankle"][:, :2] - person["right_ankle"][0, :2]
     spread = float(np.max(np.linalg.norm(dl - dr, axis=1)))
     if spread <= step_max:
-        return 1.0
-    travel = step_max / spread
-    changes.append(Change(float(person.t[0]), float(person.t[-1]), "steps shortened",
-                          f"the feet came {1e3 * spread:.0f} mm apart (scaled by leg length), "
-                          f"more than the robot's {1e3 * step_max:.0f} mm: every horizontal "
-                          f"displacement scaled by {travel:.2f}"))
-    return travel
+        return 1.0, None
+    return step_max / spread, (f"the feet came {1e3 * spread:.0f} mm apart (scaled by leg "
+                               f"length), more than the robot's {1e3 * step_max:.0f} mm")
 
 
 def _fit_steps(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
-               start_yaw: dict[str, float], travel: float, min_gap: float, leg: float,
-               opts: Options, changes: list[Change]) -> tuple[dict[str, FootPath], float]:
-    """The feet's paths, with the horizontal scale lowered (by tenths, to at most
-    `min_travel` of it) until every landing is within `land_error` of where the scaled person's
-    foot landed: a step that lands beyond the robot's reach is shortened toward the standing
-    foot, and a person's stance foot that slides (which the robot's does not follow) puts the
-    next landing further from it; a smaller scale shrinks both (reported)."""
-    first = travel
+               start_yaw: dict[str, float], spread: tuple[float, str | None], min_gap: float,
+               leg: float, opts: Options, changes: list[Change]
+               ) -> tuple[dict[str, FootPath], float]:
+    """The feet's paths and the horizontal scale: the feet's spread's (`_travel`: the scale
+    and why it is below 1), lowered (by tenths, to at most `min_travel` of it) until every
+    landing is within `land_error` of where the scaled person's foot landed: a step that lands
+    beyond the robot's reach is shortened toward the standing foot, and a person's stance foot
+    that slides (which the robot's does not follow) puts the next landing further from it; a
+    smaller scale shrinks both (reported)."""
+    first, reason = spread
+    travel = first
     while True:
         tried: list[Change] = []
         feet = foot_paths(person, schedule, start, start_yaw, travel, opts.clearance * leg,
@@ -394,18 +402,16 @@ def _fit_steps(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                 travel * 0.9 < opts.min_travel * first - 1e-12:
             break
         travel *= 0.9
-    changes.extend(tried)
+    why = f"every horizontal displacement scaled by {travel:.2f}"
     if travel < first:
-        why = (f"every horizontal displacement scaled by {travel:.2f}, so the robot's feet land "
-               f"where the scaled person's did (within {1e3 * worst:.0f} mm)")
-        earlier = [c for c in changes if c.what == "steps shortened"]
-        if earlier:  # the spread's scale, lowered
-            earlier[0].detail = earlier[0].detail.replace(
-                f"every horizontal displacement scaled by {first:.2f}", why)
-        else:
-            changes.append(Change(float(person.t[0]), float(person.t[-1]), "steps shortened",
-                                  f"{why} (steps that land beyond the robot's reach or after "
-                                  "a slide of the person's stance foot)"))
+        why += (f", so the robot's feet land where the scaled person's did (within "
+                f"{1e3 * worst:.0f} mm)")
+    if reason is not None or travel < first:
+        changes.append(Change(float(person.t[0]), float(person.t[-1]), "steps shortened",
+                              f"{reason}: {why}" if reason is not None else
+                              f"{why} (steps that land beyond the robot's reach or after a "
+                              "slide of the person's stance foot)"))
+    changes.extend(tried)
     return feet, travel
 
 
