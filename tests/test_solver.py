@@ -155,6 +155,40 @@ def test_base_never_leans_past_its_tilt_limit(robots):
     assert max(_tilt(q) for q in loose["q"]) > limit + 0.05
 
 
+@pytest.mark.parametrize("solver", ["python", "native"])
+def test_a_crouch_into_the_ankles_bounds_brakes_with_both_feet_down(tmp_path, solver):
+    """The Poppy's legs have five joints (no ankle roll): with both soles down its contact rows
+    are nearly singular (their least singular value about 5e-4), and the strict level damps
+    them. A CoM pulled 10 cm down and 3 cm forward drives both ankles into their bound; the
+    ankles' range rows must then be kept with the contacts as the contacts alone are met, not to
+    1e-6 of their right-hand side, which the damped contacts never are. Every tick is valid (no
+    pose held), no ankle passes its range, the soles stay where they stood."""
+    robot = load_robot(CONFIGS / "poppy_humanoid.yaml")
+    path = tmp_path / "crouch.yaml"
+    path.write_text("name: crouch\nhold: 0.5\ntracks:\n  com:\n    kind: com\n"
+                    "    values: relative\n    keyframes:\n      - [0.0, [0.0, 0.0, 0.0]]\n"
+                    "      - [1.0, [0.03, 0.0, -0.1]]\n      - [2.0, [0.0, 0.0, 0.0]]\n")
+    choreo = load_choreography(path, robot)
+    params = dataclasses.replace(SolverParams.from_robot(robot, None), solver=solver)
+    rec = generate(robot, choreo, params)
+    assert rec["valid"].all()
+    names = list(rec["joint_names"])
+    for side in ("l", "r"):
+        j = names.index(f"{side}_ankle_y")
+        joint = robot.joints[j]
+        assert joint.name == f"{side}_ankle_y"
+        ankle = rec["q"][:, 7 + j]
+        assert joint.lower - 1e-9 <= ankle.min() and ankle.max() <= joint.upper + 1e-9
+        assert min(ankle.min() - joint.lower, joint.upper - ankle.max()) < 0.01  # (at its bound)
+    model, data = robot.model, robot.model.createData()
+    start = {}
+    for q in rec["q"]:
+        pin.framesForwardKinematics(model, data, q)
+        for c in robot.contacts:
+            start.setdefault(c.name, data.oMf[c.frame_id].copy())
+            assert np.linalg.norm(pin.log6(start[c.name].actInv(data.oMf[c.frame_id]))) < 1e-4
+
+
 def test_unreachable_target_degrades_smoothly(robots):
     r, _, rec = run(robots, "op3", "op3_unreachable")
     assert np.isfinite(rec["a"]).all() and np.isfinite(rec["q"]).all()

@@ -116,7 +116,7 @@ class Tick:
             used = active.save()
             result = self.level_pass(rhs, active, extra, start)
             if (active.hinted or best is not None) and \
-                    self.contact_residual(rhs, result.a) > 1e-6:
+                    not self.strict_held(rhs, result.a, start):
                 if active.hinted:  # a warm start the contacts cannot hold: start cold
                     active.drop(active.hinted)
                     continue
@@ -188,6 +188,19 @@ class Tick:
         alone = strict_level(self.ws.zero_v if start is None else start, None, jc, rhs[:m],
                              self.box.scale, DAMP_EPS)
         return jc @ alone.a
+
+    def strict_held(self, rhs: np.ndarray, a: np.ndarray, start: np.ndarray) -> bool:
+        """Whether θ̈ `a` keeps the strict rows: each to 1e-6, or the contacts as they alone
+        meet them from `start` (to `CONTACT_TOL`, as `strict_broken` counts them: near a
+        singularity of the contacts the strict level damps them) and the other strict rows to
+        1e-6."""
+        if self.contact_residual(rhs, a) <= 1e-6:
+            return True
+        m, m1 = self.stack.m_contacts, self.m_strict
+        if m1 > m and float(np.abs(self.jac[m:m1] @ a - rhs[m:m1]).max()) > 1e-6:
+            return False
+        return m > 0 and float(np.abs(self.jac[:m] @ a - self.contact_acceleration(
+            rhs, start)).max()) <= CONTACT_TOL
 
     def contact_residual(self, rhs: np.ndarray, a: np.ndarray) -> float:
         """Largest violation of the strict contact (and user-strict) rows by θ̈."""

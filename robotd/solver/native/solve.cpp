@@ -103,6 +103,20 @@ double Solver::contact_residual(const Problem& pb, const VectorXd& rhs,
   return (stack_->wjac().topRows(m1) * a - rhs.head(m1)).cwiseAbs().maxCoeff();
 }
 
+bool Solver::strict_held(const Problem& pb, const VectorXd& rhs, const VectorXd& a,
+                         const VectorXd& start) const {
+  if (contact_residual(pb, rhs, a) <= 1e-6) return true;
+  const Eigen::Index m = stack_->m_contacts;
+  const Eigen::Index m1 = pb.m_strict(*stack_);
+  if (m1 > m &&
+      (stack_->wjac().middleRows(m, m1 - m) * a - rhs.segment(m, m1 - m)).cwiseAbs().maxCoeff() >
+          1e-6)
+    return false;
+  return m > 0 && (stack_->wjac().topRows(m) * a - contact_acceleration(pb, rhs, start))
+                          .cwiseAbs()
+                          .maxCoeff() <= CONTACT_TOL;
+}
+
 VectorXd Solver::contact_acceleration(const Problem& pb, const VectorXd& rhs,
                                       const VectorXd& start) const {
   const Eigen::Index m = stack_->m_contacts;
@@ -253,7 +267,7 @@ Solver::Levels Solver::solve_levels(const Problem& pb, const VectorXd& rhs, Acti
   for (int it = 0; it < p.limit_iterations + 1; ++it) {
     used = active;
     result = levels(pb, rhs, active, extra, start);
-    if ((!hinted.empty() || best) && contact_residual(pb, rhs, result.a) > 1e-6) {
+    if ((!hinted.empty() || best) && !strict_held(pb, rhs, result.a, start)) {
       if (!hinted.empty()) {  // a warm start the contacts cannot hold: start cold
         active.drop(hinted);
         hinted.clear();

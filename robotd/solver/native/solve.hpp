@@ -184,6 +184,10 @@ class Solver {
   Pass levels(const Problem& pb, const VectorXd& rhs, const ActiveSet& active,
               const Extra* extra, const VectorXd& start);
   double contact_residual(const Problem& pb, const VectorXd& rhs, const VectorXd& a) const;
+  // Whether a keeps the strict rows: each to 1e-6, or the contacts as they alone meet them
+  // from start (to CONTACT_TOL, as strict_broken counts them) and the other strict rows to 1e-6.
+  bool strict_held(const Problem& pb, const VectorXd& rhs, const VectorXd& a,
+                   const VectorXd& start) const;
   bool add_limits(const VectorXd& a, const Box& box, ActiveSet& active, int per_pass = 3) const;
   Check check_of(const Problem& pb, const VectorXd& a, const Support& support);
   std::optional<std::pair<Levels, Check>> corrected(const Problem& pb, const VectorXd& rhs,
