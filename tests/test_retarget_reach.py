@@ -17,14 +17,18 @@ def test_found_drop_keeps_the_joints_in_range_and_the_soles_in_place(config):
     robot = load_robot(CONFIGS / f"{config}.yaml")
     feet = [find_parts(robot, {}).feet[s] for s in SIDES]
     reach = leg_reach(robot, feet)
-    assert 0.0 < reach.drop < robot.q0[2]
+    assert 0.0 < reach.drop <= reach.base_drop < robot.q0[2]
     legs = make_legs(robot, feet, reach.share)
     model, data = robot.model, robot.model.createData()
     com0 = pin.centerOfMass(model, data, robot.q0)[:2].copy()
-    q = pose(legs, com0, -reach.drop)
+    q = pose(legs, com0, -reach.base_drop)
     assert q is not None
     pin.framesForwardKinematics(model, data, q)
-    assert q[2] == pytest.approx(robot.q0[2] - reach.drop, abs=1e-5)
+    assert q[2] == pytest.approx(robot.q0[2] - reach.base_drop, abs=1e-5)
+    # the drop is the CoM's (what the plan's CoM height follows), less than the base's: the legs
+    # fold under it
+    z0 = pin.centerOfMass(model, model.createData(), robot.q0)[2]
+    assert z0 - pin.centerOfMass(model, data, q)[2] == pytest.approx(reach.drop, abs=1e-5)
     for joint in robot.joints:  # every joint within its range, and within the share of its room
         a, q_0 = float(q[joint.idx_q]), float(robot.q0[joint.idx_q])
         assert joint.lower <= a <= joint.upper, joint.name
@@ -38,10 +42,42 @@ def test_found_drop_keeps_the_joints_in_range_and_the_soles_in_place(config):
         assert np.linalg.norm(pin.log3(now.rotation.T @ was.rotation)) < 1e-4
     assert np.linalg.norm(pin.centerOfMass(model, data, q)[:2] - com0) < 1e-4
     # a little deeper is out of reach; the CoM box holds the start and shrinks no wider lower
-    assert pose(legs, com0, -reach.drop - 2e-3) is None
+    assert pose(legs, com0, -reach.base_drop - 2e-3) is None
     box = reach.box(0.0)
     assert box[0] <= 0.0 <= box[1] and box[2] <= 0.0 <= box[3]
     assert np.all(reach.box(10.0) == reach.box(reach.drop))
+
+
+@pytest.mark.parametrize("config", ["op3", "poppy_humanoid"])
+def test_found_turn_keeps_the_joints_in_range_and_the_soles_in_place(config):
+    """How far the base turns about the vertical with both soles down: a pose at the found yaw
+    keeps the soles and the joints' share, a little further is out of reach. A humanoid with
+    6-DoF legs turns its pelvis far; one without ankle roll (the Poppy) hardly at all."""
+    robot = load_robot(CONFIGS / f"{config}.yaml")
+    feet = [find_parts(robot, {}).feet[s] for s in SIDES]
+    reach = leg_reach(robot, feet)
+    less, more = reach.yaw
+    assert less < 0.0 < more
+    legs = make_legs(robot, feet, reach.share)
+    model, data = robot.model, robot.model.createData()
+    com0 = pin.centerOfMass(model, data, robot.q0)[:2].copy()
+    start = model.createData()
+    pin.framesForwardKinematics(model, start, robot.q0)
+    for yaw in reach.yaw:
+        q = pose(legs, com0, 0.0, yaw)
+        assert q is not None
+        pin.framesForwardKinematics(model, data, q)
+        turned = pin.XYZQUATToSE3(q[:7]).rotation @ pin.XYZQUATToSE3(robot.q0[:7]).rotation.T
+        assert pin.rpy.matrixToRpy(turned)[2] == pytest.approx(yaw, abs=1e-9)
+        for c in feet:
+            now, was = data.oMf[c.frame_id], start.oMf[c.frame_id]
+            assert np.linalg.norm(now.translation - was.translation) < 1e-4
+            assert np.linalg.norm(pin.log3(now.rotation.T @ was.rotation)) < 1e-4
+        assert pose(legs, com0, 0.0, yaw + np.sign(yaw) * 2e-3) is None
+    if config == "poppy_humanoid":
+        assert max(-less, more) < 0.05
+    else:
+        assert min(-less, more) > 0.3
 
 
 def test_a_reach_box_of_no_width_cuts_the_support_to_a_strip():

@@ -2,13 +2,16 @@
 
 From the start pose (robot.q0), the robot is posed by damped Gauss–Newton (Pinocchio's frame
 and CoM Jacobians, log6) with the two soles at their start placements, the base's orientation
-kept, and a goal for the base's height and the CoM's ground point: the base and every joint
-move, the smallest change that does it. A goal is reachable when that converges with every
-joint within `share` of its room from its start angle to each bound of its configured range
-(robot.joints, the ranges the solver keeps; the model's limits for a joint the config does not
-range). The largest reachable goal each way is found by bisection: down (how far the pelvis can
-drop, the CoM held over the same point) and, at a few drops, forward, back, left and right
-(where the CoM can go). The rest of each range (1 − share) is left for the solver's balance.
+given (the start's, or turned about the vertical), and a goal for the base's height and the
+CoM's ground point: the base's position and every joint move, the smallest change that does
+it. A goal is reachable when that converges with every joint within `share` of its room from
+its start angle to each bound of its configured range (robot.joints, the ranges the solver
+keeps; the model's limits for a joint the config does not range). The largest reachable goal
+each way is found by bisection: down (how far the base can drop, the CoM over the same point;
+the reach is reported by the CoM's drop there, which the plan's CoM height follows), at a few
+drops forward, back, left and right (where the CoM can go), and how far the base can turn about
+the vertical, the CoM where it was. The rest of each range (1 − share) is left for the solver's
+balance.
 """
 
 from __future__ import annotations
@@ -32,10 +35,13 @@ class LegReach:
     start)."""
 
     share: float  # the share of each joint's room from its start angle that was allowed
-    drop: float  # m the base can sink (≥ 0), the CoM over the same point
-    drops: np.ndarray  # K drops (m, 0 … `drop`) at which the CoM's reach was found
+    drop: float  # m the CoM can sink (≥ 0) over the same point: its drop at `base_drop`
+    base_drop: float  # m the base can sink (≥ 0), the CoM over the same point
+    drops: np.ndarray  # K CoM drops (m, 0 … `drop`) at which the CoM's reach was found
     com_box: np.ndarray  # K × 4: the CoM's least x, most x, least y, most y displacement from
     # its start (m) at each drop
+    yaw: tuple[float, float] = (0.0, 0.0)  # rad the base can turn about the vertical (≤ 0,
+    # ≥ 0), the CoM held
 
     def box(self, drop: float | np.ndarray) -> np.ndarray:
         """The CoM's (least x, most x, least y, most y) displacement at a drop (m, ≥ 0; or N
@@ -61,18 +67,23 @@ class Legs:
 
 
 def leg_reach(robot: Robot, feet: list[Contact], share: float = 0.7, max_drop: float = 0.5,
-              levels: int = 3, tol: float = 1e-4) -> LegReach:
+              levels: int = 3, tol: float = 1e-4, max_yaw: float = 1.0) -> LegReach:
     """The reach (see the module) with the soles of `feet` fixed: bisection to `tol` (m) of the
-    largest drop (at most `max_drop` of the base's height over the soles) and, at `levels`
-    drops from 0 to it, of the CoM's largest displacement each way horizontally (at most that
-    height)."""
+    largest drop (at most `max_drop` of the base's height over the soles), at `levels` drops
+    from 0 to it of the CoM's largest displacement each way horizontally (at most that height),
+    and (to `tol` rad, at most `max_yaw`) of the base's largest turn each way."""
     legs = make_legs(robot, feet, share)
     com0 = pin.centerOfMass(legs.model, legs.data, legs.q0)[:2].copy()
     height = float(robot.q0[2] - np.mean([t.translation[2] for t in legs.targets]))
     drop = _bisect(lambda s: pose(legs, com0, -s), max_drop * height, tol)
     drops = np.linspace(0.0, drop, max(levels, 1)) if drop > 0 else np.zeros(1)
+    z0 = float(pin.centerOfMass(legs.model, legs.data, legs.q0)[2])
+    com_drops = np.zeros(len(drops))
     box = np.zeros((len(drops), 4))
     for i, dz in enumerate(drops):
+        q = pose(legs, com0, -dz)
+        if q is not None:
+            com_drops[i] = z0 - float(pin.centerOfMass(legs.model, legs.data, q)[2])
         for k, (axis, sign) in enumerate(AXES):
             def goal(s: float, axis: int = axis, sign: float = sign, dz: float = dz
                      ) -> np.ndarray | None:
@@ -80,7 +91,10 @@ def leg_reach(robot: Robot, feet: list[Contact], share: float = 0.7, max_drop: f
                 com[axis] += sign * s
                 return pose(legs, com, -dz)
             box[i, k] = sign * _bisect(goal, height, tol)
-    return LegReach(share, drop, drops, box)
+    yaw = tuple(sign * _bisect(lambda s, sign=sign: pose(legs, com0, 0.0, sign * s), max_yaw,
+                               tol) for sign in (-1.0, 1.0))
+    com_drops = np.maximum.accumulate(np.maximum(com_drops, 0.0))  # (increasing, for interp)
+    return LegReach(share, float(com_drops[-1]), drop, com_drops, box, yaw)
 
 
 def make_legs(robot: Robot, feet: list[Contact], share: float) -> Legs:
@@ -104,16 +118,20 @@ def make_legs(robot: Robot, feet: list[Contact], share: float) -> Legs:
     return Legs(model, data, q0, soles, targets, v, q, lo, hi)
 
 
-def pose(legs: Legs, com_xy: np.ndarray, dz: float, iters: int = 40,
+def pose(legs: Legs, com_xy: np.ndarray, dz: float, yaw: float = 0.0, iters: int = 40,
          damping: float = 1e-8) -> np.ndarray | None:
     """The configuration with the soles at their start placements, the base's orientation as
-    at the start and its height `dz` (m) from it, and the CoM's ground point at `com_xy`
-    (world, m); None when the robot cannot (no convergence, or a joint outside its allowed
-    share of range)."""
+    at the start turned `yaw` (rad) about the vertical, the CoM's ground point at `com_xy`
+    (world, m) and the base's height `dz` (m) from the start's; None when the robot cannot (no
+    convergence, or a joint outside its allowed share of range)."""
     model, data = legs.model, legs.data
     q = legs.q0.copy()
-    rot = pin.XYZQUATToSE3(legs.q0[:7]).rotation
-    z_goal = float(legs.q0[2]) + dz
+    rot = pin.XYZQUATToSE3(q[:7]).rotation
+    z_goal = float(q[2]) + dz
+    if yaw:
+        base = pin.XYZQUATToSE3(q[:7])
+        base.rotation = rot = pin.rpy.rpyToMatrix(0.0, 0.0, yaw) @ base.rotation
+        q[:7] = pin.SE3ToXYZQUAT(base)
     for _ in range(iters):
         j_com = pin.jacobianCenterOfMass(model, data, q)[:2, legs.v]  # (and the joints')
         com = data.com[0]

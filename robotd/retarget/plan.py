@@ -297,11 +297,17 @@ def _hands(person: Person, parts: Parts, t: np.ndarray) -> dict[str, np.ndarray]
 def _turns(person: Person, parts: Parts, feet_t: dict[str, FootPath], t: np.ndarray,
            opts: Options, changes: list[Change]) -> tuple[np.ndarray, np.ndarray | None]:
     """The pelvis's roll, pitch, yaw (tilt and twist bounded; a change when they were) and the
-    head's (None without a head)."""
+    head's (None without a head). The twist is also kept within the base's turn with both soles
+    down (`LegReach.yaw`), everywhere: a robot whose legs cannot turn its pelvis with both feet
+    down (no ankle roll) keeps it with them."""
     pelvis_rpy = _resample(person.t, _rpy(person.turns["pelvis"]), t)
     feet_yaw = 0.5 * (feet_t["left"].yaw + feet_t["right"].yaw) - 0.5 * (
         feet_t["left"].yaw[0] + feet_t["right"].yaw[0])
-    lo, hi = feet_yaw - opts.twist, feet_yaw + opts.twist
+    less, more = -opts.twist, opts.twist
+    legs = parts.reach is not None and min(-parts.reach.yaw[0], parts.reach.yaw[1]) < opts.twist
+    if legs:
+        less, more = max(less, parts.reach.yaw[0]), min(more, parts.reach.yaw[1])
+    lo, hi = feet_yaw + less, feet_yaw + more
     if parts.yaw_range is not None:  # each foot's yaw against the pelvis within its hip's range
         for side in SIDES:
             turned = feet_t[side].yaw - feet_t[side].yaw[0]
@@ -317,9 +323,9 @@ def _turns(person: Person, parts: Parts, feet_t: dict[str, FootPath], t: np.ndar
         k = np.flatnonzero(np.max(np.abs(limited - pelvis_rpy), axis=1) > 0.05)
         changes.append(Change(float(t[k[0]]), float(t[k[-1]]), "pelvis turn",
                               f"the pelvis turned up to {np.max(np.abs(pelvis_rpy[:, 2])):.2f} "
-                              f"rad: held within ±{opts.twist:g} rad of the feet (and the "
-                              f"hips' yaw ranges), tilt within "
-                              f"±{opts.tilt:g} rad"))
+                              f"rad: held within {less:+.2f} to {more:+.2f} rad of the feet"
+                              + (" (the legs' reach with both soles down)" if legs else "")
+                              + f" and the hips' yaw ranges, tilt within ±{opts.tilt:g} rad"))
     pelvis_rpy = limited
     head_rpy = None
     if parts.head is not None and "head" in person.turns:
