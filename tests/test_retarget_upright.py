@@ -176,3 +176,28 @@ def test_walk_stands_in_physics_where_the_kinematic_baseline_falls(tmp_path):
     ksim = simulate(robot, kchoreo, consistency=False)
     ks = summary(ksim)
     assert ks["fell"] or _stance_slip(robot, ksim, kchoreo.events) > slip, ks
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("clip", [WALK, HOP])
+def test_the_poppy_keeps_every_tick_valid_and_stands(tmp_path, clip):
+    """The Poppy (five-joint legs, no ankle roll) on both CMU clips, both feet down throughout:
+    its pelvis turns no further than its legs let it with both soles down (the plan's twist
+    within `LegReach.yaw`, reported), every tick of the solver's run is valid (no pose held where
+    an ankle meets its bound), and in MuJoCo it stays upright ≥ 0.95, the soles still within
+    5 mm."""
+    robot, parts, opts, plan = _plan(POPPY, clip)
+    less, more = parts.reach.yaw
+    feet_yaw = 0.5 * sum(plan.feet[s].yaw - plan.feet[s].yaw[0] for s in SIDES)
+    twist = plan.pelvis_rpy[:, 2] - feet_yaw
+    assert less - 1e-9 <= twist.min() and twist.max() <= more + 1e-9
+    assert any("legs' reach" in c.detail for c in plan.changes if c.what == "pelvis turn")
+    out = tmp_path / "poppy.yaml"
+    out.write_text(choreography_text(plan, parts, "poppy", clip.name, opts.key_rate, False))
+    choreo = load_choreography(out, robot)
+    rec = generate(robot, choreo, SolverParams.from_robot(robot, None))
+    assert np.asarray(rec["valid"]).all()
+    sim = simulate(robot, choreo)
+    s = summary(sim)
+    assert not s["fell"] and s["upright_min"] >= 0.95, s
+    assert _stance_slip(robot, sim, choreo.events) <= 5e-3
