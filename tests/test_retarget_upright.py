@@ -37,6 +37,14 @@ def _plan(config, clip_path, **options):
     return robot, parts, opts, make_plan(clip, resolve(clip.names, None, clip_path), parts, opts)
 
 
+def _written(tmp_path, robot, parts, opts, plan, name: str, clip_path):
+    """The plan written as a choreography file (`robotd retarget`'s output) and loaded back."""
+    out = tmp_path / f"{name}.yaml"
+    out.write_text(choreography_text(plan, parts, name, clip_path.name, opts.key_rate,
+                                     opts.kinematic))
+    return load_choreography(out, robot)
+
+
 def _swings(down: np.ndarray) -> list[tuple[int, int]]:
     """(lift-off, landing) sample indices of one foot's swings in the plan's schedule."""
     edges = np.flatnonzero(down[1:] != down[:-1]) + 1
@@ -153,9 +161,7 @@ def test_walk_stands_in_physics_where_the_kinematic_baseline_falls(tmp_path):
     the stance soles still within 5 mm. The kinematic baseline of the same clip falls or slips
     more."""
     robot, parts, opts, plan = _plan(OP3, WALK)
-    out = tmp_path / "walk.yaml"
-    out.write_text(choreography_text(plan, parts, "walk", WALK.name, opts.key_rate, False))
-    choreo = load_choreography(out, robot)
+    choreo = _written(tmp_path, robot, parts, opts, plan, "walk", WALK)
     rec = generate(robot, choreo, SolverParams.from_robot(robot, None))
     assert np.asarray(rec["valid"]).all()
     td = touchdowns(plan, rec)
@@ -169,10 +175,7 @@ def test_walk_stands_in_physics_where_the_kinematic_baseline_falls(tmp_path):
     assert slip <= 5e-3, slip
 
     _, _, kopts, kplan = _plan(OP3, WALK, kinematic=True)
-    kout = tmp_path / "walk_kinematic.yaml"
-    kout.write_text(choreography_text(kplan, parts, "walk_kinematic", WALK.name, kopts.key_rate,
-                                      True))
-    kchoreo = load_choreography(kout, robot)
+    kchoreo = _written(tmp_path, robot, parts, kopts, kplan, "walk_kinematic", WALK)
     ksim = simulate(robot, kchoreo, consistency=False)
     ks = summary(ksim)
     assert ks["fell"] or _stance_slip(robot, ksim, kchoreo.events) > slip, ks
@@ -192,9 +195,7 @@ def test_the_poppy_keeps_every_tick_valid_and_stands(tmp_path, clip):
     twist = plan.pelvis_rpy[:, 2] - feet_yaw
     assert less - 1e-9 <= twist.min() and twist.max() <= more + 1e-9
     assert any("legs' reach" in c.detail for c in plan.changes if c.what == "pelvis turn")
-    out = tmp_path / "poppy.yaml"
-    out.write_text(choreography_text(plan, parts, "poppy", clip.name, opts.key_rate, False))
-    choreo = load_choreography(out, robot)
+    choreo = _written(tmp_path, robot, parts, opts, plan, "poppy", clip)
     rec = generate(robot, choreo, SolverParams.from_robot(robot, None))
     assert np.asarray(rec["valid"]).all()
     sim = simulate(robot, choreo)
