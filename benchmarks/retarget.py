@@ -11,8 +11,12 @@ physics (each active contact's sole drift from where that contact was made, judg
 landing against where the scaled person's foot landed), the solver's sole height when each
 planned contact is made (the largest |z|), and the track errors.
 
+With --variants, the planned retarget of each robot and clip again mirrored, at 0.8× and 1.2×
+speed and as two segments (motions the shipped clips do not show as they are).
+
 Prints one JSON line; with --markdown, the table of docs/results/retarget.md.
 Usage: python benchmarks/retarget.py [--markdown] [--jobs N] [--only TEXT] [--nice N]
+       [--variants]
 """
 
 from __future__ import annotations
@@ -32,6 +36,9 @@ CONFIGS = {"OP3": ROOT / "configs" / "op3.yaml",
            "Poppy Humanoid": ROOT / "configs" / "poppy_humanoid.yaml"}
 CLIPS = {"walk (131_01)": ROOT / "tests" / "data" / "mocap" / "cmu_131_01.bvh",
          "hop (131_03)": ROOT / "tests" / "data" / "mocap" / "cmu_131_03.bvh"}
+VARIANTS = {"mirrored": {"mirror": True}, "0.8× speed": {"speed": 0.8},
+            "1.2× speed": {"speed": 1.2}, "2–8 s": {"start": 2.0, "end": 8.0},
+            "4.5–12 s": {"start": 4.5, "end": 12.0}}  # name → retarget Options
 SETTLE = 0.1  # s after a contact is made before its slip counts
 LANDED = 0.2  # s after a landing where the landing place is measured
 
@@ -67,7 +74,7 @@ def _stance_slip(robot, rec, events: list[tuple[float, str, bool]]) -> float:
     return worst
 
 
-def run(job: tuple[str, str, bool]) -> tuple[str, str, bool, dict]:
+def run(job: tuple[str, str, bool, str]) -> tuple[str, str, bool, str, dict]:
     from robotd.apps.simulate import simulate, summary
     from robotd.choreography import load_choreography
     from robotd.model import load_robot
@@ -80,16 +87,17 @@ def run(job: tuple[str, str, bool]) -> tuple[str, str, bool, dict]:
     from robotd.retarget.write import choreography_text
     from robotd.solver import SolverParams
 
-    robot_label, clip_label, kinematic = job
+    robot_label, clip_label, kinematic, variant = job
     robot = load_robot(CONFIGS[robot_label])
     t0 = time.perf_counter()
     clip = read_bvh(CLIPS[clip_label])
     m = resolve(clip.names, None, CLIPS[clip_label])
     parts = find_parts(robot, {})
-    opts = Options(kinematic=kinematic)
+    opts = Options(kinematic=kinematic, **VARIANTS.get(variant, {}))
     plan = make_plan(clip, m, parts, opts)
     out = Path(os.environ.get("TMPDIR", "/tmp")) / (
-        f"retarget_{robot_label.split()[0]}_{clip_label.split()[0]}_{int(kinematic)}.yaml")
+        f"retarget_{robot_label.split()[0]}_{clip_label.split()[0]}_{int(kinematic)}"
+        f"{list(VARIANTS).index(variant) if variant else ''}.yaml")
     out.write_text(choreography_text(plan, parts, out.stem, CLIPS[clip_label].name,
                                      opts.key_rate, kinematic))
     t_plan = time.perf_counter() - t0
@@ -115,7 +123,7 @@ def run(job: tuple[str, str, bool]) -> tuple[str, str, bool, dict]:
         landing.append(float(np.linalg.norm(sole - np.asarray(st.person_xy))))
     err = {k: v for k, v in report["track_error_rms_mm"].items()
            if k not in {c.name for c in robot.contacts} and k != "posture"}
-    return robot_label, clip_label, kinematic, {
+    return robot_label, clip_label, kinematic, variant, {
         "clip_s": round(float(plan.t[-1]), 2),
         "retarget_plan_s": round(t_plan, 3),
         "solver_s": round(t_solve, 3),
@@ -157,6 +165,11 @@ def markdown(results: dict) -> str:
     return "\n".join(lines)
 
 
+def _mode(kinematic: bool, variant: str) -> str:
+    """The table's mode: planned or kinematic, and the variant."""
+    return ("kinematic" if kinematic else "planned") + (f", {variant}" if variant else "")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--markdown", action="store_true")
@@ -164,19 +177,22 @@ def main() -> None:
     ap.add_argument("--only", metavar="TEXT", help="only the runs whose label contains TEXT "
                     "(comma-separated: any of them), e.g. --only 'poppy,op3 hop'")
     ap.add_argument("--nice", type=int, default=0, help="niceness of this process")
+    ap.add_argument("--variants", action="store_true", help="the planned runs mirrored, sped "
+                    "up and down and as segments instead")
     args = ap.parse_args()
     if args.nice:
         os.nice(args.nice)
     wanted = [w.strip().lower() for w in (args.only or "").split(",") if w.strip()]
-    jobs = [(r, c, k) for c in CLIPS for r in CONFIGS for k in (False, True)
-            if not wanted or any(w in f"{r} {c} {'kinematic' if k else 'planned'}".lower()
-                                 for w in wanted)]
+    modes = ([(False, v) for v in VARIANTS] if args.variants else
+             [(False, ""), (True, "")])
+    jobs = [(r, c, k, v) for c in CLIPS for r in CONFIGS for k, v in modes
+            if not wanted or any(w in f"{r} {c} {_mode(k, v)}".lower() for w in wanted)]
     if not jobs:
         sys.exit(f"--only {args.only!r} matches no run")
     results = {}
     with ProcessPoolExecutor(args.jobs) as pool:
-        for robot, clip, kinematic, r in pool.map(run, jobs):
-            key = f"{robot} / {clip} / {'kinematic' if kinematic else 'planned'}"
+        for robot, clip, kinematic, variant, r in pool.map(run, jobs):
+            key = f"{robot} / {clip} / {_mode(kinematic, variant)}"
             results[key] = r
             print(json.dumps({key: r}), file=sys.stderr, flush=True)  # progress
     print(markdown(results) if args.markdown else json.dumps(results))

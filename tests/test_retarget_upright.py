@@ -131,6 +131,16 @@ def test_a_robot_whose_soles_leave_no_room_for_the_capture_margin_keeps_both_fee
         assert not all(bool(kin.down[s].all()) for s in SIDES)
 
 
+def test_the_pelvis_never_rises_above_the_standing_pose():
+    """A segment that starts where the person stands low (2 s into the walk, mid-step) has the
+    person's pelvis rise above its first frame later on: the robot's CoM stays at or below its
+    standing height (the config's pose, knees bent), reported as "pelvis height"."""
+    _, parts, _, plan = _plan(OP3, WALK, start=2.0, end=8.0)
+    assert float(plan.com[:, 2].max()) <= float(parts.com[2]) + 1e-12
+    assert float(plan.com[:, 2].min()) < float(parts.com[2]) - 0.01  # (it does drop)
+    assert any(c.what == "pelvis height" and "+0 mm" in c.detail for c in plan.changes)
+
+
 def _stance_slip(robot, rec, events) -> float:
     """The largest horizontal drift of a simulated sole while its contact is active, from where
     it was 0.1 s after the contact was made (m)."""

@@ -65,7 +65,9 @@ class Options:
     # leg (0.42 s for the OP3): a quicker step of the person is slowed to it
     smooth: float = 0.1  # s of moving average on the ZMP reference (within the lead)
     height_down: float = 0.1  # the pelvis may drop at most this many leg lengths
-    height_up: float = 0.03  # … and rise at most this many
+    height_up: float = 0.0  # … and rise at most this many: by default never above the standing
+    # pose of the config, whose bent knees keep the legs off their straight (singular) stretch
+    # (a CoM raised 8 mm with the weight over one foot straightened the other leg's knee)
     tilt: float = 0.02  # rad: pelvis roll and pitch at most (the base kept near level: the
     # solver holds it within control.balance.max_tilt, and a base at that bound leaves the
     # feet and the CoM too few joints)
@@ -171,8 +173,9 @@ def _pelvis_height(person: Person, t: np.ndarray, parts: Parts, opts: Options,
     legs = not opts.kinematic and parts.reach is not None and parts.reach.drop < down
     if legs:
         down = parts.reach.drop
-    dz = np.clip(_resample(person.t, pelvis[:, 2] - pelvis[0, 2], t), -down, opts.height_up * leg)
-    if float(dz.min()) <= -down + 1e-9 or float(dz.max()) >= opts.height_up * leg - 1e-9:
+    rise = _resample(person.t, pelvis[:, 2] - pelvis[0, 2], t)
+    dz = np.clip(rise, -down, opts.height_up * leg)
+    if float(np.max(np.abs(rise - dz), initial=0.0)) > 1e-9:
         why = (f" (the legs' reach with both soles down: {1e3 * down:.0f} mm within "
                f"{100 * parts.reach.share:.0f} % of their ranges, less than "
                f"{opts.height_down:g} leg lengths)" if legs else "")
