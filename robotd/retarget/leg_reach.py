@@ -40,8 +40,8 @@ class LegReach:
     drops: np.ndarray  # K CoM drops (m, 0 … `drop`) at which the CoM's reach was found
     com_box: np.ndarray  # K × 4: the CoM's least x, most x, least y, most y displacement from
     # its start (m) at each drop
-    yaw: tuple[float, float] = (0.0, 0.0)  # rad the base can turn about the vertical (≤ 0,
-    # ≥ 0), the CoM held
+    yaw: tuple[float, float]  # rad the base can turn about the vertical (≤ 0, ≥ 0), the CoM
+    # held
 
     def box(self, drop: float | np.ndarray) -> np.ndarray:
         """The CoM's (least x, most x, least y, most y) displacement at a drop (m, ≥ 0; or N
