@@ -17,13 +17,13 @@ from robotd.retarget.bvh import read_bvh
 from robotd.retarget.clip_source import ClipSource
 from robotd.retarget.contacts import detect
 from robotd.retarget.person import make_person
-from robotd.retarget.plan import Options
+from robotd.retarget.plan import Options, make_plan
 from robotd.retarget.preview import plan_com
 from robotd.retarget.robot_parts import find_parts
 from robotd.retarget.skeleton_map import load_map, resolve
 from robotd.studio.mocap import MocapOptions
 from tests.conftest import CONFIGS, MOCAP, run_robotd
-from tests.support.bvh_clips import hop, lift_left, stand, write_clip
+from tests.support.bvh_clips import hop, lift_left, lift_left_turning, stand, write_clip
 
 OP3 = CONFIGS / "op3.yaml"
 POPPY = CONFIGS / "poppy_humanoid.yaml"
@@ -152,6 +152,28 @@ def test_lifted_foot_is_planned_valid_and_stands_in_physics(tmp_path):
     assert res.returncode == 0, res.stderr
     s = json.loads(res.stdout)
     assert not s["fell"] and s["upright_min"] > 0.95
+
+
+def test_a_quick_twist_of_the_swing_foot_is_turned_at_the_bounded_rate(tmp_path):
+    """The person's foot turns 0.6 rad (the yaw bound) in a 0.47 s swing: the robot's foot
+    turns at most `turn_rate` rad per second of swing, keeps that turn after landing, and the
+    change is reported; with no bound it turns as the person's did."""
+    path = write_clip(tmp_path / "turn.bvh", lift_left_turning, 2.5)
+    clip = read_bvh(path)
+    m = resolve(clip.names, None, path)
+    parts = find_parts(load_robot(OP3), {})
+    turns = {}
+    for rate in (Options().turn_rate, np.inf):
+        plan = make_plan(clip, m, parts, Options(turn_rate=rate))
+        foot = plan.feet["left"]
+        up = np.flatnonzero(foot.xyz[:, 2] > 0.0)
+        a, b = up[0], up[-1] + 1  # the swing: from the last sample down to the first down again
+        turns[rate] = float(foot.yaw[b] - foot.yaw[a - 1])
+        assert abs(turns[rate]) <= rate * float(plan.t[b] - plan.t[a - 1]) + 1e-9
+        assert np.allclose(foot.yaw[b:], foot.yaw[b])  # held where it landed
+        assert any(c.what == "swing turns" for c in plan.changes) == np.isfinite(rate)
+    assert turns[np.inf] == pytest.approx(0.6, abs=1e-6)
+    assert 0.3 < turns[Options().turn_rate] < turns[np.inf] - 0.05
 
 
 def test_hop_segment_is_done_with_both_feet_down(tmp_path):

@@ -6,7 +6,10 @@ rises by the person's lift over the straight line between lift-off and landing, 
 `clearance` and at most `max_lift`, along the bump 64 s³ (1 − s)³: no speed and no acceleration
 at either end, in every coordinate, so the solver's foot can follow it and touches down softly
 (a foot that is asked to start or stop abruptly lags its track and lands late, in the air). In
-the first and last `lift` of the swing the foot only rises and lowers. The feet never come
+the first and last `lift` of the swing the foot only rises and lowers. A swing turns the foot
+at most `turn_rate` rad per second of swing on average (a person's foot twists at up to 7 rad/s,
+beyond a hip yaw servo's no-load speed, and the standing foot must hold the reaction about the
+vertical by friction alone); the turn it leaves out is given up, reported. The feet never come
 closer sideways than `min_gap` (their width at the start pose): a crossing step is widened,
 reported.
 """
@@ -50,13 +53,15 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                start_yaw: dict[str, float], travel: float, clearance: float,
                min_gap: float, changes: list[Change], max_yaw: float = 0.6,
                max_lift: float = np.inf, lift: float = 0.15,
-               reach: tuple[float, float] = (np.inf, np.inf)) -> dict[str, FootPath]:
+               reach: tuple[float, float] = (np.inf, np.inf),
+               turn_rate: float = np.inf) -> dict[str, FootPath]:
     """`start[side]`: the robot sole's xy at the start pose; `travel` scales the person's
     horizontal displacements (1: as scaled by leg length); foot yaw within ±`max_yaw` of the
     start; `lift`: the share of the swing at each end in which the foot only rises (lowers);
     `reach` (forward, sideways): the farthest a foot lands from its place beside the standing
     foot (the start pose's offset, turned with the standing foot), along and across the standing
-    foot's heading (an ellipse): a step further is shortened toward that place."""
+    foot's heading (an ellipse): a step further is shortened toward that place; `turn_rate`
+    (rad/s): the largest mean rate of a swing's turn."""
     t = person.t
     targets, yaws, rises = {}, {}, {}
     for side in SIDES:
@@ -67,9 +72,13 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
     heading = 0.5 * (yaws["left"] + yaws["right"])  # the robot's feet's (bounded) heading
     _keep_apart(t, targets, heading, min_gap, changes)
 
+    turned: dict[str, list[tuple[float, float]]] = {}  # side → (landing time, turn given up)
+
     def path(side: str) -> FootPath:
+        turned[side] = []
         return _side_path(t, schedule.phases(side), targets[side], yaws[side], rises[side],
-                          start[side], start_yaw[side], clearance, max_lift, lift)
+                          start[side], start_yaw[side], clearance, max_lift, lift, turn_rate,
+                          turned[side])
 
     out = {side: path(side) for side in SIDES}
     if np.isfinite(reach).all():
@@ -101,6 +110,14 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                                   f"{1e3 * reach[1]:.0f} mm across; up to "
                                   f"{1e3 * max(f for _, f in shortened):.0f} mm from that "
                                   "place): shortened to it"))
+    slowed = sorted(x for side in SIDES for x in turned[side])
+    if slowed:
+        n = len(slowed)
+        changes.append(Change(slowed[0][0], slowed[-1][0], "swing turns",
+                              f"{n} swing{'s' if n > 1 else ''} turned the foot faster than "
+                              f"{turn_rate:g} rad/s on average: turned at that rate (up to "
+                              f"{max(g for _, g in slowed):.2f} rad less than the person's "
+                              "foot)"))
     return out
 
 
@@ -125,8 +142,10 @@ def person_place(mid: np.ndarray, start: np.ndarray, travel: float) -> np.ndarra
 
 def _side_path(t: np.ndarray, phases: list[tuple[int, int, bool]], target: np.ndarray,
                tyaw: np.ndarray, rise: np.ndarray, start: np.ndarray, start_yaw: float,
-               clearance: float, max_lift: float, lift: float) -> FootPath:
-    """One foot's path over its phases (see the module's docstring)."""
+               clearance: float, max_lift: float, lift: float, turn_rate: float,
+               turned: list[tuple[float, float]]) -> FootPath:
+    """One foot's path over its phases (see the module's docstring); each swing whose turn
+    was bounded by `turn_rate` appended to `turned` as (landing time, rad given up)."""
     xy = np.empty_like(target)
     z = np.zeros(len(t))
     psi = np.empty(len(t))
@@ -149,10 +168,17 @@ def _side_path(t: np.ndarray, phases: list[tuple[int, int, bool]], target: np.nd
                 goal, goal_yaw = target[b - 1] + shift, tyaw[b - 1] + shift_yaw
             start_xy = xy[a - 1] if a > 0 else start
             start_psi = psi[a - 1] if a > 0 else start_yaw
+            if b < len(t) and np.isfinite(turn_rate):  # (a step: the held yaw carries on)
+                span = turn_rate * float(t[b] - t[max(a - 1, 0)])
+                wanted = goal_yaw - start_psi
+                if abs(wanted) > span:
+                    goal_yaw = start_psi + float(np.copysign(span, wanted))
+                    turned.append((float(t[b]), abs(wanted) - span))
             move = _smootherstep(np.clip((s - lift) / max(1.0 - 2 * lift, 1e-9), 0.0, 1.0))
             xy[a:b] = start_xy + (goal - start_xy) * move[:, None]
             psi[a:b] = start_psi + (goal_yaw - start_psi) * move
-            shift, shift_yaw = np.zeros(2), 0.0
+            shift = np.zeros(2)
+            shift_yaw = goal_yaw - tyaw[b] if b < len(t) else 0.0  # (a bounded turn)
             r0 = rise[a - 1] if a > 0 else 0.0
             r1 = rise[b] if b < len(t) else rise[b - 1]
             peak = float(np.max(rise[a:b] - (r0 + (r1 - r0) * s)))

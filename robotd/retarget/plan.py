@@ -82,6 +82,9 @@ class Options:
     min_travel: float = 0.4  # … but never below this share of the scale the feet's spread
     # needs (`step`)
     land_delay: float = 0.08  # s between the foot's path reaching the floor and its contact
+    turn_rate: float = 1.0  # rad/s: a swing turns the foot at most this fast on average (the
+    # smootherstep peaks at 1.875 / (1 − 2 · 0.15) ≈ 2.7 times that, within an OP3's 4.8 rad/s
+    # hip yaw); not in the kinematic baseline
 
 
 @dataclass
@@ -404,7 +407,8 @@ def _fit_steps(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
         tried: list[Change] = []
         feet = foot_paths(person, schedule, start, start_yaw, travel, opts.clearance * leg,
                           min_gap, tried, max_lift=opts.max_lift * leg,
-                          reach=(opts.reach * leg, opts.reach_side * leg))
+                          reach=(opts.reach * leg, opts.reach_side * leg),
+                          turn_rate=np.inf if opts.kinematic else opts.turn_rate)
         errors = landing_errors(feet, person, schedule, start, travel)
         worst = float(errors.max()) if len(errors) else 0.0
         if worst <= opts.land_error or \

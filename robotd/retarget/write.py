@@ -15,12 +15,13 @@ from robotd.retarget.robot_parts import Parts
 # Row weights (the solver's low level): the feet and the CoM carry the motion's balance and
 # its steps; pelvis, head and hands its character, given way first.
 WEIGHTS = {"foot": 3.0, "com": 3.0, "pelvis": 0.1, "head": 0.1, "hand": 0.1}
-# The feet's gains (K_p 1/s², K_d 1/s: critically damped at 30 rad/s): three times as fast as
+# The feet's gains (K_p 1/s², K_d 1/s: critically damped at 50 rad/s): five times as fast as
 # the config's default track gains, so the whole-body balance the solver adds (its corrections,
-# its CoM and tilt bounds) moves the swing foot off its path by a few mm at most, and the foot
-# is on the floor when its contact is made. (The contact anchors the sole where it is then: a
-# foot that lags its track by 10 mm is held 10 mm in the air.)
-FOOT_GAINS = (900.0, 60.0)
+# its CoM and tilt bounds) moves the swing foot off its path by a millimetre at most, and the
+# foot is on the floor when its contact is made. (The contact anchors the sole where it is
+# then: a foot that lags its track by 10 mm is held 10 mm in the air. At 30 rad/s an OP3 plan
+# made contacts up to 12 mm up and 0.03 rad tilted; at 50, within 0.7 mm, flat.)
+FOOT_GAINS = (2500.0, 100.0)
 
 
 def _rows(t: np.ndarray, values: np.ndarray, digits: int = 5) -> list[str]:

@@ -99,6 +99,15 @@ def lift_left(t: float) -> dict:
             "LeftAnkle": (-25.0 * b, 0.0, 0.0)}
 
 
+def lift_left_turning(t: float) -> dict:
+    """`lift_left`, the left leg turning 40° out about the vertical while the foot is up (and
+    staying turned): a quick twist of the swing foot."""
+    m = lift_left(t)
+    s = float(np.clip((t - 1.1) / 0.5, 0.0, 1.0))
+    m["LeftHip"] = (m["LeftHip"][0], 40.0 * s * s * (3.0 - 2.0 * s), 0.0)
+    return m
+
+
 def hop(t: float) -> dict:
     """Stand, hop straight up 3 units (about 17 cm) between 1.0 and 1.4 s, stand."""
     return {"Hips_pos": (0.0, HIP_HEIGHT + 3.0 * _bump(t, 1.0, 1.4), 0.0)}
