@@ -19,8 +19,9 @@ WEIGHTS = {"foot": 3.0, "com": 3.0, "pelvis": 0.1, "head": 0.1, "hand": 0.1}
 # the config's default track gains, so the whole-body balance the solver adds (its corrections,
 # its CoM and tilt bounds) moves the swing foot off its path by a millimetre at most, and the
 # foot is on the floor when its contact is made. (The contact anchors the sole where it is
-# then: a foot that lags its track by 10 mm is held 10 mm in the air. At 30 rad/s an OP3 plan
-# made contacts up to 12 mm up and 0.03 rad tilted; at 50, within 0.7 mm, flat.)
+# then: a foot that lags its track by 10 mm is held 10 mm in the air. At 30 rad/s some of an
+# OP3's contacts were made 2–12 mm up and tilted; at 50, within 0.7 mm where no tick before
+# held its pose.)
 FOOT_GAINS = (2500.0, 100.0)
 
 
