@@ -52,16 +52,14 @@ def person_foot(person: Person, side: str) -> tuple[np.ndarray, np.ndarray, np.n
 def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                start_yaw: dict[str, float], travel: float, clearance: float,
                min_gap: float, changes: list[Change], max_yaw: float = 0.6,
-               max_lift: float = np.inf, lift: float = 0.15,
-               reach: tuple[float, float] = (np.inf, np.inf),
-               turn_rate: float = np.inf) -> dict[str, FootPath]:
+               max_lift: float = np.inf, lift: float = 0.15, turn_rate: float = np.inf,
+               reach: tuple[float, float] = (np.inf, np.inf)) -> dict[str, FootPath]:
     """`start[side]`: the robot sole's xy at the start pose; `travel` scales the person's
     horizontal displacements (1: as scaled by leg length); foot yaw within ±`max_yaw` of the
     start; `lift`: the share of the swing at each end in which the foot only rises (lowers);
-    `reach` (forward, sideways): the farthest a foot lands from its place beside the standing
-    foot (the start pose's offset, turned with the standing foot), along and across the standing
-    foot's heading (an ellipse): a step further is shortened toward that place; `turn_rate`
-    (rad/s): the largest mean rate of a swing's turn."""
+    `turn_rate` (rad/s): a swing's largest mean turn rate; `reach` (forward, sideways): the
+    farthest a foot lands beside the standing foot (from the start pose's offset, turned with
+    it), along and across its heading (an ellipse): a step further is shortened toward it."""
     t = person.t
     targets, yaws, rises = {}, {}, {}
     for side in SIDES:
@@ -72,13 +70,12 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
     heading = 0.5 * (yaws["left"] + yaws["right"])  # the robot's feet's (bounded) heading
     _keep_apart(t, targets, heading, min_gap, changes)
 
-    turned: dict[str, list[tuple[float, float]]] = {}  # side → (landing time, turn given up)
+    turned: dict[str, dict[float, float]] = {}  # side → {landing time: turn given up}
 
     def path(side: str) -> FootPath:
-        turned[side] = []
         return _side_path(t, schedule.phases(side), targets[side], yaws[side], rises[side],
                           start[side], start_yaw[side], clearance, max_lift, lift, turn_rate,
-                          turned[side])
+                          turned.setdefault(side, {}))
 
     out = {side: path(side) for side in SIDES}
     if np.isfinite(reach).all():
@@ -110,15 +107,21 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                                   f"{1e3 * reach[1]:.0f} mm across; up to "
                                   f"{1e3 * max(f for _, f in shortened):.0f} mm from that "
                                   "place): shortened to it"))
-    slowed = sorted(x for side in SIDES for x in turned[side])
-    if slowed:
-        n = len(slowed)
-        changes.append(Change(slowed[0][0], slowed[-1][0], "swing turns",
-                              f"{n} swing{'s' if n > 1 else ''} turned the foot faster than "
-                              f"{turn_rate:g} rad/s on average: turned at that rate (up to "
-                              f"{max(g for _, g in slowed):.2f} rad less than the person's "
-                              "foot)"))
+    _report_turns(sorted(x for side in SIDES for x in turned[side].items()), turn_rate, changes)
     return out
+
+
+def _report_turns(slowed: list[tuple[float, float]], turn_rate: float,
+                  changes: list[Change]) -> None:
+    """The "swing turns" change of the swings whose turn was bounded, (landing time, rad
+    given up) each, if any."""
+    if not slowed:
+        return
+    n = len(slowed)
+    changes.append(Change(slowed[0][0], slowed[-1][0], "swing turns",
+                          f"{n} swing{'s' if n > 1 else ''} turned the foot faster than "
+                          f"{turn_rate:g} rad/s on average: turned at that rate (up to "
+                          f"{max(g for _, g in slowed):.2f} rad less than the person's foot)"))
 
 
 def landing_errors(paths: dict[str, FootPath], person: Person, schedule: Schedule,
@@ -143,9 +146,9 @@ def person_place(mid: np.ndarray, start: np.ndarray, travel: float) -> np.ndarra
 def _side_path(t: np.ndarray, phases: list[tuple[int, int, bool]], target: np.ndarray,
                tyaw: np.ndarray, rise: np.ndarray, start: np.ndarray, start_yaw: float,
                clearance: float, max_lift: float, lift: float, turn_rate: float,
-               turned: list[tuple[float, float]]) -> FootPath:
+               turned: dict[float, float]) -> FootPath:
     """One foot's path over its phases (see the module's docstring); each swing whose turn
-    was bounded by `turn_rate` appended to `turned` as (landing time, rad given up)."""
+    was bounded by `turn_rate` in `turned` as {landing time: rad given up}."""
     xy = np.empty_like(target)
     z = np.zeros(len(t))
     psi = np.empty(len(t))
@@ -173,7 +176,7 @@ def _side_path(t: np.ndarray, phases: list[tuple[int, int, bool]], target: np.nd
                 wanted = goal_yaw - start_psi
                 if abs(wanted) > span:
                     goal_yaw = start_psi + float(np.copysign(span, wanted))
-                    turned.append((float(t[b]), abs(wanted) - span))
+                    turned[float(t[b])] = abs(wanted) - span
             move = _smootherstep(np.clip((s - lift) / max(1.0 - 2 * lift, 1e-9), 0.0, 1.0))
             xy[a:b] = start_xy + (goal - start_xy) * move[:, None]
             psi[a:b] = start_psi + (goal_yaw - start_psi) * move
