@@ -62,7 +62,8 @@ class TrackSpec:
 class ContactEventSpec:
     t: float = spec(doc="time of the event", unit="s", ge=0, le=_SECONDS)
     contact: str = spec(doc="contact name from the robot config")
-    active: bool = spec(doc="true: the contact becomes active (held where it is); false: released")
+    active: bool = spec(doc="true: the contact becomes active (held where it is; a sole within "
+                             "2 cm of the floor is set down on it, level); false: released")
 
 
 @dataclass

@@ -17,6 +17,7 @@ from robotd.core.bounds import LIMITS
 from robotd.core.errors import UserError
 from robotd.model.robot import Robot
 from robotd.motion.compliance import Compliance
+from robotd.motion.landing import Landing
 from robotd.solver import Solution, SolverParams, State, Trajectory, Workspace, integrate, solve
 from robotd.solver.consistency import signed_margin
 from robotd.solver.kinematics import Kinematics
@@ -193,6 +194,7 @@ class Motion:
             c.name: ContactTrack.at_current_pose(c, kin, self._contact_gains)
             for c in robot.contacts if c.active}
         self._events = list(choreography.events)
+        self._landings: dict[str, Landing] = {}  # contacts being settled onto the floor
         self.compliance = Compliance(robot, params.dt)
         self._split: tuple[tuple, ContactSplit] = ((), ContactSplit([]))
         if lead is not None:
@@ -356,6 +358,7 @@ class Motion:
         self.contacts = {name: ContactTrack.at_current_pose(contacts[name], kin,
                                                             self._contact_gains)
                          for name in self.contacts}
+        self._landings = {}
         self._active = other._active
         self.goal = self._goal(self.q)
 
@@ -373,6 +376,7 @@ class Motion:
             tr.set_trajectory(Trajectory.constant(tr.value_now(kin)))
         self.contacts = {name: ContactTrack.at_current_pose(c.contact, kin, self._contact_gains)
                          for name, c in self.contacts.items()}
+        self._landings = {}
         self._events = []
 
     def _torques(self, contacts: list[ContactTrack], a: np.ndarray) -> np.ndarray:
@@ -401,10 +405,28 @@ class Motion:
             contact = next(c for c in self.robot.contacts if c.name == ev.contact)
             if ev.active and ev.contact not in self.contacts:
                 kin = self.ws.kin.update(self.q, self.v)
-                self.contacts[ev.contact] = ContactTrack.at_current_pose(contact, kin,
-                                                                         self._contact_gains)
+                track = ContactTrack.at_current_pose(contact, kin, self._contact_gains)
+                self.contacts[ev.contact] = track
+                landing = Landing.of(contact, track.reference, self.t,
+                                     self.params.ground_z) if self.ws.free else None
+                if landing is not None:
+                    log.debug("%s: %s made %.1f mm off the floor: settled onto it in %.3f s",
+                              self.choreography.name, ev.contact,
+                              1e3 * (track.reference.translation[2] - self.params.ground_z),
+                              landing.duration)
+                    self._landings[ev.contact] = landing
             elif not ev.active:
                 self.contacts.pop(ev.contact, None)
+                self._landings.pop(ev.contact, None)
+
+    def _settle(self, t: float) -> None:
+        """The landing contacts' anchors where their soles are to be at `t`, the end of this
+        tick (`Landing`); a landing on the floor is done."""
+        for name, landing in list(self._landings.items()):
+            self.contacts[name] = ContactTrack(landing.contact, landing.anchor(t),
+                                               self._contact_gains)
+            if landing.done(t):
+                del self._landings[name]
 
     def _params_for(self, dt: float) -> SolverParams:
         """The solver's parameters for a step of `dt` (its braking rows count that step's
@@ -423,6 +445,8 @@ class Motion:
             self._apply_events()
         params = self._params_for(self.params.dt if dt is None else dt)
         dt = params.dt
+        if self._landings and self._paused is None:
+            self._settle(self.t + dt)
         contacts = list(self.contacts.values())
         sol = solve(self.ws, State(self.t, self.q, self.v, self._active), self.tracks, contacts,
                     params)
@@ -436,6 +460,7 @@ class Motion:
                             self.choreography.name, t, sol.hold_reason)
             self._holding = True
             self.v = np.zeros_like(self.v)
+            self._landings = {k: x.later(dt) for k, x in self._landings.items()}
             tau = self._torques(contacts, sol.a)
             clamped = np.zeros(len(self.ws.idx_q), dtype=bool)
         elif np.all(np.isfinite(sol.a)):
