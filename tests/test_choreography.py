@@ -55,6 +55,13 @@ def test_unknown_frame(tmp_path, op3):
     one(problems(tmp_path, op3, reach(target="r_hnd")), "tracks.hand.target", "no such frame")
 
 
+def test_a_posture_keyframe_naming_no_joint_is_one_line(tmp_path, op3):
+    data = {"tracks": {"pose": {"kind": "posture", "keyframes": [[0, {}], [1, {}]]}}}
+    lines = problems(tmp_path, op3, data)
+    assert all("names no joint" in line and "at least one joint" in line for line in lines)
+    assert LINE.match(lines[0])["path"] == "tracks.pose.keyframes[0][1]", lines
+
+
 def test_keyframe_times_must_increase(tmp_path, op3):
     data = reach(keyframes=[[0, [0, 0, 0]], [1, [0, 0, 0]], [0.5, [0, 0, 0]]])
     one(problems(tmp_path, op3, data), "tracks.hand.keyframes[2][0]", "must increase")

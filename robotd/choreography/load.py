@@ -174,8 +174,12 @@ def _time_ok(t: float, times: list[float], kp: tuple, src: Source) -> bool:
 def _joint_row(value: object, joints: list[str] | None, ts: TrackSpec, kp: tuple, src: Source,
                known: dict[str, Joint]) -> tuple[list[str] | None, list[float] | None]:
     """A per-joint keyframe value ({joint: angle}): (the track's joints, the angles or None)."""
-    if not isinstance(value, dict) or not value:
+    if not isinstance(value, dict):
         src.problem(kp + (1,), "wrong type", value, "a mapping {joint: angle}")
+        return joints, None
+    if not value:
+        src.problem(kp + (1,), "names no joint", value, "a mapping {joint: angle} of at least "
+                    "one joint")
         return joints, None
     if joints is None:
         joints = list(value)
