@@ -12,11 +12,13 @@ landing against where the scaled person's foot landed), the solver's sole height
 planned contact is made (the largest |z|), and the track errors.
 
 With --variants, the planned retarget of each robot and clip again mirrored, at 0.8× and 1.2×
-speed and as two segments (motions the shipped clips do not show as they are).
+speed and as two segments (motions the shipped clips do not show as they are). With
+--perturbations, under ten small changes of the plan (`PERTURBATIONS`): a result that flips
+under them is fragile.
 
 Prints one JSON line; with --markdown, the table of docs/results/retarget.md.
 Usage: python benchmarks/retarget.py [--markdown] [--jobs N] [--only TEXT] [--nice N]
-       [--variants]
+       [--variants | --perturbations]
 """
 
 from __future__ import annotations
@@ -39,6 +41,14 @@ CLIPS = {"walk (131_01)": ROOT / "tests" / "data" / "mocap" / "cmu_131_01.bvh",
 VARIANTS = {"mirrored": {"mirror": True}, "0.8× speed": {"speed": 0.8},
             "1.2× speed": {"speed": 1.2}, "2–8 s": {"start": 2.0, "end": 8.0},
             "4.5–12 s": {"start": 4.5, "end": 12.0}}  # name → retarget Options
+# Small changes of the plan (--perturbations): a clip whose result flips under them is fragile.
+PERTURBATIONS = {"speed 0.9": {"speed": 0.9}, "speed 0.95": {"speed": 0.95},
+                 "speed 1.05": {"speed": 1.05}, "speed 1.1": {"speed": 1.1},
+                 "from 0.1 s": {"start": 0.1}, "from 0.2 s": {"start": 0.2},
+                 "from 0.3 s": {"start": 0.3}, "to 14 s": {"end": 14.0},
+                 "mirrored, speed 0.9": {"mirror": True, "speed": 0.9},
+                 "mirrored, speed 1.1": {"mirror": True, "speed": 1.1}}
+OPTIONS = {**VARIANTS, **PERTURBATIONS}
 SETTLE = 0.1  # s after a contact is made before its slip counts
 LANDED = 0.2  # s after a landing where the landing place is measured
 
@@ -93,11 +103,11 @@ def run(job: tuple[str, str, bool, str]) -> tuple[str, str, bool, str, dict]:
     clip = read_bvh(CLIPS[clip_label])
     m = resolve(clip.names, None, CLIPS[clip_label])
     parts = find_parts(robot, {})
-    opts = Options(kinematic=kinematic, **VARIANTS.get(variant, {}))
+    opts = Options(kinematic=kinematic, **OPTIONS.get(variant, {}))
     plan = make_plan(clip, m, parts, opts)
     out = Path(os.environ.get("TMPDIR", "/tmp")) / (
         f"retarget_{robot_label.split()[0]}_{clip_label.split()[0]}_{int(kinematic)}"
-        f"{list(VARIANTS).index(variant) if variant else ''}.yaml")
+        f"{list(OPTIONS).index(variant) if variant else ''}.yaml")
     out.write_text(choreography_text(plan, parts, out.stem, CLIPS[clip_label].name,
                                      opts.key_rate, kinematic))
     t_plan = time.perf_counter() - t0
@@ -179,11 +189,15 @@ def main() -> None:
     ap.add_argument("--nice", type=int, default=0, help="niceness of this process")
     ap.add_argument("--variants", action="store_true", help="the planned runs mirrored, sped "
                     "up and down and as segments instead")
+    ap.add_argument("--perturbations", action="store_true", help="the planned runs under "
+                    "small changes instead (speed ±5 and ±10 %%, later starts, an earlier end, "
+                    "mirrored at 0.9× and 1.1×)")
     args = ap.parse_args()
     if args.nice:
         os.nice(args.nice)
     wanted = [w.strip().lower() for w in (args.only or "").split(",") if w.strip()]
     modes = ([(False, v) for v in VARIANTS] if args.variants else
+             [(False, v) for v in PERTURBATIONS] if args.perturbations else
              [(False, ""), (True, "")])
     jobs = [(r, c, k, v) for c in CLIPS for r in CONFIGS for k, v in modes
             if not wanted or any(w in f"{r} {c} {_mode(k, v)}".lower() for w in wanted)]
