@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from robotd.model.robot import Contact
+from robotd.solver import Trajectory
 
 ON_FLOOR = 5e-4  # m: a sole this close to the floor …
 LEVEL = 5e-3  # rad: … and this close to level is on it already
@@ -28,6 +29,7 @@ MAX_TILT = 0.2  # rad: … nor one tilted further
 SPEED = 0.03  # m/s: the anchor's mean speed onto the floor …
 TURN = 0.2  # rad/s: … and its mean turn to level
 MIN_TIME = 0.1  # s: the shortest settling
+_BLEND = Trajectory(np.array([0.0, 1.0]), np.array([[0.0], [1.0]]))  # 0 → 1, minimum jerk
 
 
 @dataclass(frozen=True)
@@ -65,8 +67,7 @@ class Landing:
     def anchor(self, t: float) -> pin.SE3:
         """Where the contact holds its sole at time `t`: a minimum-jerk blend from `start` to
         `floor` (position along the straight line, rotation about one fixed axis)."""
-        s = min(max((t - self.t0) / self.duration, 0.0), 1.0)
-        h = s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
+        h = float(_BLEND.sample((t - self.t0) / self.duration).value[0])
         r0 = self.start.rotation
         rotation = r0 @ pin.exp3(h * pin.log3(r0.T @ self.floor.rotation))
         position = self.start.translation + h * (self.floor.translation - self.start.translation)
