@@ -15,13 +15,16 @@ $(BIN)/python:
 # requirements (pyproject.toml's [build-system]) go into the venv itself and the build uses
 # them there (--no-build-isolation): the compiler sees the same include paths every time, so
 # build/ is reused and a rebuild (or the wheel test's `pip wheel`) recompiles only what changed.
-# (The second list: what scikit-build-core adds, e.g. cmake and ninja when the system has none.)
+# (The second list: what scikit-build-core adds, e.g. cmake and ninja when the system has none.
+# setuptools and wheel: a dependency that comes as an sdist (empy, under the ROS 2 wheels) is
+# built without isolation too, with the venv's own setuptools.)
 NATIVE  := CMakeLists.txt $(wildcard robotd/solver/native/*.?pp robotd/solver/native/tracks/*.?pp)
 $(VENV)/.installed-%: pyproject.toml $(NATIVE) | $(BIN)/python
 	$(BIN)/python -c 'import tomllib; print("\n".join(tomllib.load(open("pyproject.toml", "rb"))["build-system"]["requires"]))' > $(VENV)/build-requires.txt
 	$(BIN)/python -m pip install -q -r $(VENV)/build-requires.txt
 	$(BIN)/python -c 'from scikit_build_core.build import get_requires_for_build_editable as r; print("\n".join(r()))' > $(VENV)/build-requires.txt
 	$(BIN)/python -m pip install -q -r $(VENV)/build-requires.txt
+	$(BIN)/python -m pip install -q "setuptools>=70.1" wheel
 	$(BIN)/python -m pip install -q --no-build-isolation -e ".[$*]"
 	touch $@
 
