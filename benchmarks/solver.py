@@ -184,7 +184,7 @@ def run_pass(robot: Robot, choreo: str, solver: str = "python",
             out.corrected.append(sol.corrected)
             if name is not None:
                 out.errors.append(float(sol.track_errors.get(name, np.nan)))
-            motion.q, motion.v, _ = integrate(ws, motion.q, motion.v, sol.a, params.dt)
+            motion.q, motion.v, _ = integrate(ws, motion.q, motion.v, sol.a, params.dt, contacts)
             motion.t += params.dt
     finally:
         gc.enable()

@@ -330,7 +330,7 @@ def test_warm_start_plans_as_a_cold_start_with_one_solve_a_tick(robots, monkeypa
             limited += bool(sol.limited)
             out.append(sol.a.copy())
             motion.q, motion.v, _ = integrate(motion.ws, motion.q, motion.v, sol.a,
-                                              motion.params.dt)
+                                              motion.params.dt, contacts)
             motion.t += motion.params.dt
         runs[warm] = (np.array(out), passes["n"], limited)
     (cold, cold_passes, cold_limited), (warm, warm_passes, warm_limited) = runs[False], runs[True]

@@ -468,7 +468,7 @@ class Motion:
                 log.info("%s: the plan moves again at t = %.3f s", self.choreography.name, t)
                 self._holding = False
             tau = self._torques(contacts, sol.a)
-            self.q, self.v, clamped = integrate(self.ws, self.q, self.v, sol.a, dt)
+            self.q, self.v, clamped = integrate(self.ws, self.q, self.v, sol.a, dt, contacts)
             self.compliance.update(tau, self.v[self.ws.idx_v], sol.a[self.ws.idx_v],
                                    dt / self.params.dt)
         else:

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from robotd.solver.tick import CLAMP_TOL
+from robotd.solver.tracks.contact import ContactTrack
 from robotd.solver.workspace import Workspace
 
 
@@ -19,12 +21,15 @@ class Step(NamedTuple):
     clamped: np.ndarray  # per joint: clamped to its range this step
 
 
-def integrate(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float) -> Step:
+def integrate(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float,
+              contacts: Sequence[ContactTrack] = ()) -> Step:
     """Semi-implicit Euler on the configuration manifold: v ← v + θ̈ dt, q ← q ⊕ v dt (the base on
-    SE(3) through pin.integrate); each joint clamped to its configured range, its velocity zeroed
-    where clamped (by more than `CLAMP_TOL`: rounding at a bound is not a clamp)."""
+    SE(3) through pin.integrate); the active `contacts` then put back on their anchors
+    (`ContactProjection`: the step's O(dt³) remainder); each joint clamped to its configured
+    range, its velocity zeroed where clamped (by more than `CLAMP_TOL`: rounding at a bound is
+    not a clamp)."""
     v_new = v + a * dt
-    q_new = pin.integrate(ws.model, q, v_new * dt)
+    q_new = ws.projection(pin.integrate(ws.model, q, v_new * dt), contacts)
     qj = q_new[ws.idx_q]
     outside = (qj > ws.upper) | (qj < ws.lower)
     if outside.any():

@@ -13,6 +13,7 @@ from robotd.model.robot import Robot
 from robotd.solver.consistency import HullCache
 from robotd.solver.kinematics import Kinematics
 from robotd.solver.limits import BaseTilt, JointRange
+from robotd.solver.projection import ContactProjection
 from robotd.solver.rows import RowStack
 from robotd.solver.tracks.base import Track
 from robotd.solver.tracks.contact import ContactTrack
@@ -29,6 +30,7 @@ class Workspace:
         self.robot = robot
         self.model = robot.model
         self.kin = Kinematics(robot.model)
+        self.projection = ContactProjection(robot.model)
         self.dyn = robot.model.createData()
         self.nv = robot.model.nv
         self.free = not robot.fixed_base

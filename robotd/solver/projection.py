@@ -1,0 +1,88 @@
+"""Putting the active contacts back on their anchors after a step (one Gauss–Newton step).
+
+The contact rows hold each sole where it is anchored to the integrator's order: their model of
+the step, x' − x = J v' dt + ½ J̇v dt², leaves an O(dt³) remainder, which a fast motion at a low
+rate makes a fraction of a millimetre (a pelvis sent 0.3 m in 0.2 s at 50 Hz: 0.58 mm). The next
+tick's rows take it back, but the state between ticks, the one streamed to the servos, carries
+it. After the integrator's step the configuration is therefore corrected by the least-squares
+joint motion that brings every active contact frame onto its anchor,
+
+    δ = Jᵀ (J Jᵀ + λ² I)⁻¹ e,   q ← q ⊕ δ,
+
+with e the stacked errors [p_ref − p; log₃(R_ref Rᵀ)] and J the contacts' stacked Jacobians
+(LOCAL_WORLD_ALIGNED), both at the integrated q. One step leaves O(|e|²): micrometres. The damping
+λ bounds δ near a singular leg (a knee at the end of its range cannot put a sole lower): δ is at
+most |e| / 2λ in any direction the legs cannot move the soles, and the remainder stays for the
+rows. The velocity is left as integrated: the rows' own feedback (K_d = 1/dt) takes its share of
+the remainder in the next tick.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import lapack
+
+from robotd.solver.tracks.contact import ContactTrack
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+TOLERANCE = 5e-6  # m: a contact this close to its anchor (and within ROTATION_TOLERANCE) stays
+ROTATION_TOLERANCE = 5e-5  # rad
+DAMPING = 1e-2  # λ [m]: below 1 % of a leg's reach, so a well-posed correction is near exact
+
+
+class ContactProjection:
+    """The projection of configurations onto a robot's active contacts, with its own Pinocchio
+    data (the tick's kinematics are left as the solve computed them)."""
+
+    def __init__(self, model: pin.Model):
+        self.model = model
+        self._data = model.createData()
+        # |H − H_ref| scaled by this is at most 1 within the tolerances (a rotation by θ moves
+        # no element of its matrix by more than θ)
+        self._scale = np.zeros((4, 4))
+        self._scale[:3, :3] = 1.0 / ROTATION_TOLERANCE
+        self._scale[:3, 3] = 1.0 / TOLERANCE
+        self._anchors: tuple[tuple[int, ...], np.ndarray] = ((), np.zeros((0, 4, 4)))
+
+    def errors(self, q: np.ndarray, contacts: Sequence[ContactTrack]) -> np.ndarray:
+        """The stacked errors e (6 per contact: position [m], rotation [rad]) at `q`."""
+        model, data = self.model, self._data
+        pin.forwardKinematics(model, data, q)
+        e = np.empty(6 * len(contacts))
+        for k, c in enumerate(contacts):
+            m = pin.updateFramePlacement(model, data, c.frame_id)
+            e[6 * k:6 * k + 3] = c.reference.translation - m.translation
+            e[6 * k + 3:6 * k + 6] = pin.log3(c.reference.rotation @ m.rotation.T)
+        return e
+
+    def _within(self, q: np.ndarray, contacts: Sequence[ContactTrack]) -> bool:
+        """Whether every contact frame is within the tolerances of its anchor at `q` (the
+        cheap check: one forward kinematics pass and a comparison of the placements)."""
+        model, data = self.model, self._data
+        pin.forwardKinematics(model, data, q)
+        placed = np.array([pin.updateFramePlacement(model, data, c.frame_id).homogeneous
+                           for c in contacts])
+        key = tuple(map(id, contacts))  # a contact's anchor is fixed: a new one is a new track
+        if key != self._anchors[0]:
+            self._anchors = (key, np.array([c.reference.homogeneous for c in contacts]))
+        anchors = self._anchors[1]
+        return bool(np.abs((placed - anchors) * self._scale).max() <= 1.0)
+
+    def __call__(self, q: np.ndarray, contacts: Sequence[ContactTrack]) -> np.ndarray:
+        """`q` moved by one damped Gauss–Newton step onto the contacts' anchors (`q` itself
+        when there are none, or every one is within the tolerances)."""
+        if not contacts or self._within(q, contacts):
+            return q
+        e = self.errors(q, contacts)
+        model, data = self.model, self._data
+        pin.computeJointJacobians(model, data, q)
+        jac = np.vstack([pin.getFrameJacobian(model, data, c.frame_id, LWA) for c in contacts])
+        gram = jac @ jac.T
+        gram[np.diag_indices_from(gram)] += DAMPING * DAMPING
+        _, x, info = lapack.dposv(gram, e)  # the damped Gram matrix is positive definite
+        if info != 0:
+            return q
+        return pin.integrate(model, q, jac.T @ x)
