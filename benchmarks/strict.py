@@ -47,7 +47,8 @@ ISSUE_CASES = {"poppy_punch_50hz": ("poppy_humanoid.yaml", DATA / "poppy_punch_5
 # A Poppy standing nearly (and fully) straight at 50 Hz, as pypot runs it: its knee ranges end at
 # straight legs, so they reach their range during the punch.
 STRAIGHT = {"poppy_straight0.02_punch_50hz": 0.02, "poppy_straight0_punch_50hz": 0.0}
-PREFIX = {"op3": "op3.yaml", "human34": "human34.yaml", "poppy": "poppy_humanoid.yaml"}
+PREFIX = {"op3": "op3.yaml", "human34": "human34.yaml", "poppy": "poppy_humanoid.yaml",
+          "omx": "open_manipulator_x.yaml"}
 
 
 def chain_mask(robot, contacts) -> np.ndarray:
