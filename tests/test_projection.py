@@ -15,7 +15,7 @@ from robotd.model import load_robot
 from robotd.motion.motion import base_frame
 from robotd.solver import SolverParams, Workspace
 from robotd.solver.kinematics import Kinematics
-from robotd.solver.projection import DAMPING, ROTATION_TOLERANCE, TOLERANCE
+from robotd.solver.projection import DAMPING, ROTATION_TOLERANCE, TOLERANCE, ContactProjection
 from robotd.solver.tracks.base import Gains
 from robotd.solver.tracks.contact import ContactTrack
 from tests.conftest import CONFIGS
@@ -126,3 +126,24 @@ def test_a_fast_target_at_a_low_rate_keeps_the_soles_within_micrometres(tmp_path
     audit = run(r, choreo, SolverParams.from_robot(r, 50), duration=0.55)
     assert audit.invalid_integrated == 0 and audit.chain_clamps == 0
     assert audit.max_drift <= 2 * TOLERANCE, audit.lines()
+
+
+def test_a_joint_at_its_bound_is_held_there_and_the_others_correct():
+    """An OP3 knee moved 1 mm-worth off its contact and held at a bound in the direction the
+    correction would take it (as a knee at the end of its range is): the step keeps it within
+    the range exactly and puts the sole back with the other joints (the free base and the rest
+    of the leg)."""
+    r, ws, contacts = setup("op3.yaml")
+    k = next(i for i, j in enumerate(r.joints) if "knee" in j.name)
+    q = r.q0.copy()
+    q[r.joints[k].idx_q] -= 0.01
+    free = ContactProjection(r.model, ws.idx_q, ws.idx_v, ws.lower, ws.upper)(q, contacts)
+    assert free[r.joints[k].idx_q] > q[r.joints[k].idx_q] + 1e-3  # unbounded, it goes back up
+    upper = ws.upper.copy()
+    upper[k] = q[r.joints[k].idx_q]
+    held = ContactProjection(r.model, ws.idx_q, ws.idx_v, ws.lower, upper)(q, contacts)
+    qj = held[ws.idx_q]
+    assert np.all(qj <= upper) and np.all(qj >= ws.lower)
+    assert held[r.joints[k].idx_q] == q[r.joints[k].idx_q]
+    before = offsets(r, q, contacts)[0]
+    assert offsets(r, held, contacts)[0] < 0.01 * before, (before, offsets(r, held, contacts))

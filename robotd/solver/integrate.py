@@ -24,12 +24,12 @@ class Step(NamedTuple):
 def integrate(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float,
               contacts: Sequence[ContactTrack] = ()) -> Step:
     """Semi-implicit Euler on the configuration manifold: v ← v + θ̈ dt, q ← q ⊕ v dt (the base on
-    SE(3) through pin.integrate); the active `contacts` then put back on their anchors
-    (`ContactProjection`: the step's O(dt³) remainder); each joint clamped to its configured
-    range, its velocity zeroed where clamped (by more than `CLAMP_TOL`: rounding at a bound is
-    not a clamp)."""
+    SE(3) through pin.integrate); each joint clamped to its configured range, its velocity
+    zeroed where clamped (by more than `CLAMP_TOL`: rounding at a bound is not a clamp); the
+    active `contacts` then put back on their anchors within the ranges (`ContactProjection`:
+    the step's O(dt³) remainder)."""
     v_new = v + a * dt
-    q_new = ws.projection(pin.integrate(ws.model, q, v_new * dt), contacts)
+    q_new = pin.integrate(ws.model, q, v_new * dt)
     qj = q_new[ws.idx_q]
     outside = (qj > ws.upper) | (qj < ws.lower)
     if outside.any():
@@ -39,4 +39,4 @@ def integrate(ws: Workspace, q: np.ndarray, v: np.ndarray, a: np.ndarray, dt: fl
         v_new[ws.idx_v[clamped]] = 0.0
     else:
         clamped = outside
-    return Step(q_new, v_new, clamped)
+    return Step(ws.projection(q_new, contacts), v_new, clamped)

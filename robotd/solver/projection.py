@@ -31,15 +31,20 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 TOLERANCE = 5e-6  # m: a contact this close to its anchor (and within ROTATION_TOLERANCE) stays
 ROTATION_TOLERANCE = 5e-5  # rad
 DAMPING = 1e-2  # λ [m]: below 1 % of a leg's reach, so a well-posed correction is near exact
+MAX_LOCKS = 3  # times the step is solved again without the joints it would take out of range
 
 
 class ContactProjection:
     """The projection of configurations onto a robot's active contacts, with its own Pinocchio
-    data (the tick's kinematics are left as the solve computed them)."""
+    data (the tick's kinematics are left as the solve computed them). It never takes a joint
+    out of its range [lower, upper] (joint order; `idx_q`, `idx_v` its coordinates)."""
 
-    def __init__(self, model: pin.Model):
+    def __init__(self, model: pin.Model, idx_q: np.ndarray, idx_v: np.ndarray,
+                 lower: np.ndarray, upper: np.ndarray):
         self.model = model
         self._data = model.createData()
+        self._idx_q, self._idx_v = idx_q, idx_v
+        self._lower, self._upper = lower, upper
         # |H − H_ref| scaled by this is at most 1 within the tolerances (a rotation by θ moves
         # no element of its matrix by more than θ)
         self._scale = np.zeros((4, 4))
@@ -73,16 +78,25 @@ class ContactProjection:
 
     def __call__(self, q: np.ndarray, contacts: Sequence[ContactTrack]) -> np.ndarray:
         """`q` moved by one damped Gauss–Newton step onto the contacts' anchors (`q` itself
-        when there are none, or every one is within the tolerances)."""
+        when there are none, or every one is within the tolerances). A joint the step would
+        take out of its range is held where it is and the step solved again without it
+        (`MAX_LOCKS` times at most; then `q` is left as it is, for the rows)."""
         if not contacts or self._within(q, contacts):
             return q
         e = self.errors(q, contacts)
         model, data = self.model, self._data
         pin.computeJointJacobians(model, data, q)
         jac = np.vstack([pin.getFrameJacobian(model, data, c.frame_id, LWA) for c in contacts])
-        gram = jac @ jac.T
-        gram[np.diag_indices_from(gram)] += DAMPING * DAMPING
-        _, x, info = lapack.dposv(gram, e)  # the damped Gram matrix is positive definite
-        if info != 0:
-            return q
-        return pin.integrate(model, q, jac.T @ x)
+        for _ in range(MAX_LOCKS + 1):
+            gram = jac @ jac.T
+            gram[np.diag_indices_from(gram)] += DAMPING * DAMPING
+            _, x, info = lapack.dposv(gram, e)  # the damped Gram matrix is positive definite
+            if info != 0:
+                return q
+            out = pin.integrate(model, q, jac.T @ x)
+            qj = out[self._idx_q]
+            outside = (qj > self._upper) | (qj < self._lower)
+            if not outside.any():
+                return out
+            jac[:, self._idx_v[outside]] = 0.0
+        return q

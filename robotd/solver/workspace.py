@@ -30,7 +30,6 @@ class Workspace:
         self.robot = robot
         self.model = robot.model
         self.kin = Kinematics(robot.model)
-        self.projection = ContactProjection(robot.model)
         self.dyn = robot.model.createData()
         self.nv = robot.model.nv
         self.free = not robot.fixed_base
@@ -40,6 +39,8 @@ class Workspace:
         self.lower = np.array([j.lower for j in robot.joints])
         self.upper = np.array([j.upper for j in robot.joints])
         self.names = [j.name for j in robot.joints]
+        self.projection = ContactProjection(robot.model, self.idx_q, self.idx_v, self.lower,
+                                            self.upper)
         self.zero_v = np.zeros(self.nv)
         self.joint_range = JointRange(self.nv, self.idx_q, self.idx_v, self.lower, self.upper,
                                       np.array([j.max_velocity for j in robot.joints]))
