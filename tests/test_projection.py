@@ -15,7 +15,7 @@ from robotd.model import load_robot
 from robotd.motion.motion import base_frame
 from robotd.solver import SolverParams, Workspace
 from robotd.solver.kinematics import Kinematics
-from robotd.solver.projection import DAMPING, ROTATION_TOLERANCE, TOLERANCE, ContactProjection
+from robotd.solver.projection import ROTATION_TOLERANCE, TOLERANCE, WEAK, ContactProjection
 from robotd.solver.tracks.base import Gains
 from robotd.solver.tracks.contact import ContactTrack
 from tests.conftest import CONFIGS
@@ -51,7 +51,7 @@ def offsets(r, q: np.ndarray, contacts) -> tuple[float, float]:
 def test_one_step_puts_the_contacts_back_on_their_anchors(name, seed, size):
     """A configuration moved off its two contacts by up to 2 mm and 2 mrad (the joints and the
     base alike): one step brings both back within 5 µm (a bent standing leg is well posed), by a
-    motion bounded by the damping's |e| / 2λ."""
+    motion of at most |e| / WEAK."""
     r, ws, contacts = setup(name)
     rng = np.random.default_rng(seed)
     q = pin.integrate(r.model, r.q0, rng.normal(0.0, size, r.model.nv))
@@ -61,7 +61,7 @@ def test_one_step_puts_the_contacts_back_on_their_anchors(name, seed, size):
     assert pos <= max(5e-6, 0.01 * np.abs(before).max()), (pos, np.abs(before).max())
     assert rot <= max(5e-5, 0.01 * np.abs(before).max())
     delta = pin.difference(r.model, q, out)
-    assert np.linalg.norm(delta) <= np.linalg.norm(before) / (2 * DAMPING) + 1e-12
+    assert np.linalg.norm(delta) <= np.linalg.norm(before) / WEAK + 1e-12
     assert np.all(np.isfinite(out))
 
 
@@ -81,8 +81,8 @@ def test_within_the_tolerances_the_configuration_is_left_as_it_is():
 
 def test_a_direction_the_legs_can_hardly_move_the_soles_is_not_forced():
     """A Poppy with straight legs, its soles' error 1 mm along the contacts' weakest direction
-    (their Jacobian's smallest singular value, far below λ): the undamped step would be |e|/σ;
-    the damped one stays within |e| / 2λ, finite, and leaves most of that error for the rows."""
+    (their Jacobian's smallest singular value, far below WEAK): the undamped step would be
+    |e|/σ; the damped one is σ |e| / WEAK², finite, and leaves most of that error for the rows."""
     r, ws, _ = setup("poppy_humanoid.yaml")
     q = r.q0.copy()
     names = {j.name: j for j in r.joints}
@@ -96,7 +96,7 @@ def test_a_direction_the_legs_can_hardly_move_the_soles_is_not_forced():
                                           pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
                      for c in active])
     u, sigma, _ = np.linalg.svd(jac)
-    assert sigma[-1] < 0.2 * DAMPING, sigma
+    assert sigma[-1] < 0.1 * WEAK, sigma
     e = 1e-3 * u[:, -1]
     contacts = []
     for k, c in enumerate(active):
@@ -107,8 +107,8 @@ def test_a_direction_the_legs_can_hardly_move_the_soles_is_not_forced():
     out = ws.projection(q, contacts)
     step = np.linalg.norm(pin.difference(r.model, q, out))
     assert np.all(np.isfinite(out))
-    assert step <= 1e-3 / (2 * DAMPING)
-    assert step <= 0.2 * 1e-3 / sigma[-1]
+    assert step <= 1e-3 / WEAK
+    assert step <= 2 * sigma[-1] * 1e-3 / WEAK**2 + 1e-9
     after = np.linalg.norm(ws.projection.errors(out, contacts))
     assert 0.5e-3 < after < 1e-3
 
@@ -132,7 +132,7 @@ def test_a_joint_at_its_bound_is_held_there_and_the_others_correct():
     """An OP3 knee moved 1 mm-worth off its contact and held at a bound in the direction the
     correction would take it (as a knee at the end of its range is): the step keeps it within
     the range exactly and puts the sole back with the other joints (the free base and the rest
-    of the leg)."""
+    of the leg: most of the error, the rest in directions they move the sole only weakly)."""
     r, ws, contacts = setup("op3.yaml")
     k = next(i for i, j in enumerate(r.joints) if "knee" in j.name)
     q = r.q0.copy()
@@ -146,4 +146,4 @@ def test_a_joint_at_its_bound_is_held_there_and_the_others_correct():
     assert np.all(qj <= upper) and np.all(qj >= ws.lower)
     assert held[r.joints[k].idx_q] == q[r.joints[k].idx_q]
     before = offsets(r, q, contacts)[0]
-    assert offsets(r, held, contacts)[0] < 0.01 * before, (before, offsets(r, held, contacts))
+    assert offsets(r, held, contacts)[0] < 0.1 * before, (before, offsets(r, held, contacts))

@@ -4,17 +4,24 @@ The contact rows hold each sole where it is anchored to the integrator's order: 
 the step, x' − x = J v' dt + ½ J̇v dt², leaves an O(dt³) remainder, which a fast motion at a low
 rate makes a fraction of a millimetre (a pelvis sent 0.3 m in 0.2 s at 50 Hz: 0.58 mm). The next
 tick's rows take it back, but the state between ticks, the one streamed to the servos, carries
-it. After the integrator's step the configuration is therefore corrected by the least-squares
-joint motion that brings every active contact frame onto its anchor,
+it. After the integrator's step (and its clamp) the configuration is therefore corrected by the
+least-squares joint motion that brings every active contact frame onto its anchor,
 
-    δ = Jᵀ (J Jᵀ + λ² I)⁻¹ e,   q ← q ⊕ δ,
+    δ = Jᵀ U diag(1 / max(σᵢ², WEAK²)) Uᵀ e,   q ← q ⊕ δ,
 
-with e the stacked errors [p_ref − p; log₃(R_ref Rᵀ)] and J the contacts' stacked Jacobians
-(LOCAL_WORLD_ALIGNED), both at the integrated q. One step leaves O(|e|²): micrometres. The damping
-λ bounds δ near a singular leg (a knee at the end of its range cannot put a sole lower): δ is at
-most |e| / 2λ in any direction the legs cannot move the soles, and the remainder stays for the
-rows. The velocity is left as integrated: the rows' own feedback (K_d = 1/dt) takes its share of
-the remainder in the next tick.
+with e the stacked errors [p_ref − p; log₃(R_ref Rᵀ)], J the contacts' stacked Jacobians
+(LOCAL_WORLD_ALIGNED), both at the integrated q, and J Jᵀ = U diag(σᵢ²) Uᵀ. Along a direction the
+joints move the soles by σ ≥ WEAK per radian the step is exact, and leaves O(|e|²): micrometres.
+Along a weaker one (a knee near straight cannot put a sole lower; a Poppy's roll-less ankles)
+it moves σ / WEAK² per unit of error, never more than 1 / WEAK, and the rest stays for the rows:
+an exact step there would swing the legs far for a few micrometres, a motion no tick planned.
+A joint the step would take out of its range is held and the step solved again without it.
+The velocity is left as integrated: the rows' own feedback (K_d = 1/dt) takes its share of the
+remainder in the next tick.
+
+A step that leaves every contact within `TOLERANCE` (5 µm, and 50 µrad: a 10 cm sole's corner
+moves 5 µm) is left as it is. The shipped motions at their configured rates stay below that on
+all but a few ticks, so most ticks pay only the check, one forward kinematics pass.
 """
 
 from __future__ import annotations
@@ -23,14 +30,13 @@ from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import lapack
 
 from robotd.solver.tracks.contact import ContactTrack
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 TOLERANCE = 5e-6  # m: a contact this close to its anchor (and within ROTATION_TOLERANCE) stays
 ROTATION_TOLERANCE = 5e-5  # rad
-DAMPING = 1e-2  # λ [m]: below 1 % of a leg's reach, so a well-posed correction is near exact
+WEAK = 0.02  # m/rad: a direction the joints move the soles less than this per radian is damped
 MAX_LOCKS = 3  # times the step is solved again without the joints it would take out of range
 
 
@@ -88,15 +94,21 @@ class ContactProjection:
         pin.computeJointJacobians(model, data, q)
         jac = np.vstack([pin.getFrameJacobian(model, data, c.frame_id, LWA) for c in contacts])
         for _ in range(MAX_LOCKS + 1):
-            gram = jac @ jac.T
-            gram[np.diag_indices_from(gram)] += DAMPING * DAMPING
-            _, x, info = lapack.dposv(gram, e)  # the damped Gram matrix is positive definite
-            if info != 0:
-                return q
-            out = pin.integrate(model, q, jac.T @ x)
+            out = pin.integrate(model, q, jac.T @ _damped_solve(jac @ jac.T, e))
             qj = out[self._idx_q]
             outside = (qj > self._upper) | (qj < self._lower)
             if not outside.any():
                 return out
             jac[:, self._idx_v[outside]] = 0.0
         return q
+
+
+def _damped_solve(gram: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """x with Jᵀx the selectively damped least-squares step for e: along each singular direction
+    of J (σ² the eigenvalues of the Gram matrix J Jᵀ), σ ≥ `WEAK` exactly, σ < `WEAK` damped by
+    λ(σ)² = WEAK² − σ² (so Jᵀx moves σ / WEAK² per unit of error there, never more than
+    1 / WEAK, and nothing where σ = 0)."""
+    s2, u = np.linalg.eigh(gram)
+    s2 = np.maximum(s2, 0.0)
+    weak = WEAK * WEAK
+    return u @ ((u.T @ e) / np.maximum(s2, weak))
