@@ -147,3 +147,19 @@ def test_a_joint_at_its_bound_is_held_there_and_the_others_correct():
     assert held[r.joints[k].idx_q] == q[r.joints[k].idx_q]
     before = offsets(r, q, contacts)[0]
     assert offsets(r, held, contacts)[0] < 0.1 * before, (before, offsets(r, held, contacts))
+
+
+def test_a_new_anchor_is_seen_at_once():
+    """The soles' anchors are compared from a cache: contacts made again elsewhere (a landing
+    makes a new one every tick) are checked against their own anchors on the very next call."""
+    r, _, contacts = setup("op3.yaml")
+    ws = Workspace(r)
+    assert ws.projection(r.q0, contacts) is r.q0
+    moved = []
+    for c in contacts:
+        anchor = pin.SE3(c.reference)
+        anchor.translation[2] -= 1e-4
+        moved.append(ContactTrack(c.contact, anchor, Gains(0.0, 0.0)))
+    out = ws.projection(r.q0, moved)
+    assert out is not r.q0
+    assert offsets(r, out, moved)[0] < 1e-6

@@ -56,7 +56,7 @@ class ContactProjection:
         self._scale = np.zeros((4, 4))
         self._scale[:3, :3] = 1.0 / ROTATION_TOLERANCE
         self._scale[:3, 3] = 1.0 / TOLERANCE
-        self._anchors: tuple[tuple[int, ...], np.ndarray] = ((), np.zeros((0, 4, 4)))
+        self._anchors: tuple[tuple[ContactTrack, ...], np.ndarray] = ((), np.zeros((0, 4, 4)))
 
     def errors(self, q: np.ndarray, contacts: Sequence[ContactTrack]) -> np.ndarray:
         """The stacked errors e (6 per contact: position [m], rotation [rad]) at `q`."""
@@ -76,10 +76,11 @@ class ContactProjection:
         pin.forwardKinematics(model, data, q)
         placed = np.array([pin.updateFramePlacement(model, data, c.frame_id).homogeneous
                            for c in contacts])
-        key = tuple(map(id, contacts))  # a contact's anchor is fixed: a new one is a new track
-        if key != self._anchors[0]:
-            self._anchors = (key, np.array([c.reference.homogeneous for c in contacts]))
-        anchors = self._anchors[1]
+        held, anchors = self._anchors  # a contact's anchor is fixed: a new one is a new track
+        if len(held) != len(contacts) or any(
+                a is not b for a, b in zip(held, contacts, strict=True)):
+            anchors = np.array([c.reference.homogeneous for c in contacts])
+            self._anchors = (tuple(contacts), anchors)  # held: no new track takes their ids
         return bool(np.abs((placed - anchors) * self._scale).max() <= 1.0)
 
     def __call__(self, q: np.ndarray, contacts: Sequence[ContactTrack]) -> np.ndarray:
