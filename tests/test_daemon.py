@@ -40,10 +40,11 @@ def test_start_ramp_run_target_record_and_stop(rig_factory, tmp_path):
     assert reply["ok"], reply
     rec = tmp_path / "rec.npz"
     assert rig.ctl(cmd="record", action="start", file=str(rec))["ok"]
-    # 1.5 s of motion time (the target's 0.5 s and 1 s to settle), 300 ticks at 200 Hz.
+    # 1.5 s of motion time (the target's 0.5 s and 1 s to settle): 300 ticks at 200 Hz on
+    # time, fewer when a loaded machine makes ticks late (each steps over the time that passed)
     rig.wait_status(lambda s: s["t"] >= reply["t"] + 1.5, "the target and 1 s more")
     stopped = rig.ctl(cmd="record", action="stop")
-    assert stopped["ok"] and stopped["ticks"] > 200, (stopped, rig.output())
+    assert stopped["ok"] and stopped["ticks"] > 0, (stopped, rig.output())
     status = rig.ctl(cmd="status")
     for key in ("state", "rate_hz", "jitter_p99_ms", "overruns", "solver_p99_ms", "zmp",
                 "valid", "servos", "ticks"):
@@ -58,6 +59,11 @@ def test_start_ramp_run_target_record_and_stop(rig_factory, tmp_path):
 
     with np.load(rec) as f:
         assert f["goal"].shape[1] == 20 and f["valid"].all() and len(f["t"]) == stopped["ticks"]
+        # every tick from the record's start to its stop: the target's motion and the wait after
+        # (the status's t is the last tick's end: a late last tick ends its step after it)
+        t = f["t"]
+        assert np.all(np.diff(t) > 0)
+        assert t[0] <= reply["t"] + 0.5 and t[-1] >= reply["t"] + 1.4, (reply["t"], t[0], t[-1])
         assert f["torque"].shape == f["goal"].shape and np.isfinite(f["torque"]).all()
 
     robot = load_robot(rig.config)
