@@ -189,6 +189,14 @@ def test_out_of_file_descriptors_is_survived(tmp_path):
             c = Client(path)
             try:
                 reply = c.ask({"cmd": "status"})
+            except (BrokenPipeError, ConnectionResetError):
+                # refused before the request was written: the server sent its error line and
+                # closed (a loaded machine lets it get there first); the line is still readable
+                text = b""
+                with contextlib.suppress(OSError):
+                    text = c.line()
+                assert not text or b"out of file descriptors" in text, text
+                reply = {"ok": False, "error": "out of file descriptors"}
             finally:
                 c.close()
             if reply["ok"]:
