@@ -31,9 +31,9 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from robotd.solver.kinematics import LWA
 from robotd.solver.tracks.contact import ContactTrack
 
-LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 TOLERANCE = 5e-6  # m: a contact this close to its anchor (and within ROTATION_TOLERANCE) stays
 ROTATION_TOLERANCE = 5e-5  # rad
 WEAK = 0.02  # m/rad: a direction the joints move the soles less than this per radian is damped
@@ -60,8 +60,12 @@ class ContactProjection:
 
     def errors(self, q: np.ndarray, contacts: Sequence[ContactTrack]) -> np.ndarray:
         """The stacked errors e (6 per contact: position [m], rotation [rad]) at `q`."""
+        pin.forwardKinematics(self.model, self._data, q)
+        return self._errors(contacts)
+
+    def _errors(self, contacts: Sequence[ContactTrack]) -> np.ndarray:
+        """The stacked errors at the joint placements already in this object's data."""
         model, data = self.model, self._data
-        pin.forwardKinematics(model, data, q)
         e = np.empty(6 * len(contacts))
         for k, c in enumerate(contacts):
             m = pin.updateFramePlacement(model, data, c.frame_id)
@@ -90,7 +94,7 @@ class ContactProjection:
         (`MAX_LOCKS` times at most; then `q` is left as it is, for the rows)."""
         if not contacts or self._within(q, contacts):
             return q
-        e = self.errors(q, contacts)
+        e = self._errors(contacts)  # `_within` placed the joints at q
         model, data = self.model, self._data
         pin.computeJointJacobians(model, data, q)
         jac = np.vstack([pin.getFrameJacobian(model, data, c.frame_id, LWA) for c in contacts])
