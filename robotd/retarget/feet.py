@@ -53,13 +53,17 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                start_yaw: dict[str, float], travel: float, clearance: float,
                min_gap: float, changes: list[Change], max_yaw: float = 0.6,
                max_lift: float = np.inf, lift: float = 0.15, turn_rate: float = np.inf,
-               reach: tuple[float, float] = (np.inf, np.inf)) -> dict[str, FootPath]:
+               reach: tuple[float, float] = (np.inf, np.inf),
+               turn_room: dict[str, tuple[float, float]] | None = None
+               ) -> dict[str, FootPath]:
     """`start[side]`: the robot sole's xy at the start pose; `travel` scales the person's
     horizontal displacements (1: as scaled by leg length); foot yaw within ±`max_yaw` of the
     start; `lift`: the share of the swing at each end in which the foot only rises (lowers);
     `turn_rate` (rad/s): a swing's largest mean turn rate; `reach` (forward, sideways): the
     farthest a foot lands beside the standing foot (from the start pose's offset, turned with
-    it), along and across its heading (an ellipse): a step further is shortened toward it."""
+    it), along and across its heading (an ellipse): a step further is shortened toward it;
+    `turn_room[side]` (least, most): that foot's yaw against the standing foot's, both from
+    their start yaws, at a landing (the hips' yaw ranges): a turn beyond is given up."""
     t = person.t
     targets, yaws, rises = {}, {}, {}
     for side in SIDES:
@@ -78,35 +82,74 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                           turned.setdefault(side, {}))
 
     out = {side: path(side) for side in SIDES}
-    if np.isfinite(reach).all():
-        landings = sorted((a, side) for side in SIDES for a, _, down in schedule.phases(side)
-                          if down and a > 0)
-        shortened: list[tuple[float, float]] = []
-        for k, side in landings:
-            other = "right" if side == "left" else "left"
-            if not schedule.robot[other][k]:
-                continue
-            stand, turn = out[other].xyz[k, :2], out[other].yaw[k] - start_yaw[other]
-            c, s_ = np.cos(turn), np.sin(turn)
-            offset = np.array([[c, -s_], [s_, c]]) @ (start[side] - start[other])
-            d = targets[side][k] - stand - offset
-            heading = out[other].yaw[k]
-            along = np.cos(heading) * d[0] + np.sin(heading) * d[1]
-            across = -np.sin(heading) * d[0] + np.cos(heading) * d[1]
-            far = float(np.hypot(along / reach[0], across / reach[1]))
-            if far > 1.0:
-                targets[side][k] = stand + offset + d / far
-                out[side] = path(side)
-                shortened.append((float(t[k]), float(np.linalg.norm(d))))
-        if shortened:
-            n = len(shortened)
-            changes.append(Change(shortened[0][0], shortened[-1][0], "steps clamped",
-                                  f"{n} step{'s' if n > 1 else ''} landed beyond the robot's "
-                                  "reach from the place beside the standing foot (an ellipse "
-                                  f"{1e3 * reach[0]:.0f} mm along the standing foot, "
-                                  f"{1e3 * reach[1]:.0f} mm across; up to "
-                                  f"{1e3 * max(f for _, f in shortened):.0f} mm from that "
-                                  "place): shortened to it"))
+    # each landing beside a standing foot, against where that foot stands now
+    landings = sorted((a, side) for side in SIDES for a, _, down in schedule.phases(side)
+                      if down and a > 0)
+    shortened: list[tuple[float, float]] = []
+    narrowed: list[tuple[float, float]] = []
+    twisted: list[tuple[float, float]] = []
+    for k, side in landings:
+        other = "right" if side == "left" else "left"
+        if not schedule.robot[other][k]:
+            continue
+        stand, turn = out[other].xyz[k, :2], out[other].yaw[k] - start_yaw[other]
+        c, s_ = np.cos(turn), np.sin(turn)
+        offset = np.array([[c, -s_], [s_, c]]) @ (start[side] - start[other])
+        d = targets[side][k] - stand - offset
+        heading = out[other].yaw[k]
+        along = np.cos(heading) * d[0] + np.sin(heading) * d[1]
+        across = -np.sin(heading) * d[0] + np.cos(heading) * d[1]
+        far = float(np.hypot(along / reach[0], across / reach[1]))
+        moved = False
+        if far > 1.0:
+            targets[side][k] = stand + offset + d / far
+            shortened.append((float(t[k]), float(np.linalg.norm(d))))
+            moved = True
+        # never closer sideways to the standing foot than min_gap (`_keep_apart` keeps the
+        # person's feet apart, but the robot's standing foot is held where it landed while
+        # the person's slid)
+        mean = 0.5 * (heading + yaws[side][k])  # across the feet's mean heading, as
+        # `_keep_apart` measures it
+        outward = np.array([-np.sin(mean), np.cos(mean)]) * (1.0 if side == "left" else -1.0)
+        short = min_gap - float(np.dot(targets[side][k] - stand, outward))
+        if short > 0.0:
+            targets[side][k] = targets[side][k] + short * outward
+            narrowed.append((float(t[k]), short))
+            moved = True
+        if turn_room is not None:
+            rel = yaws[side][k] - start_yaw[side] - turn
+            lo, hi = turn_room[side]
+            if not lo - 1e-9 <= rel <= hi + 1e-9:
+                kept = float(np.clip(rel, lo, hi))
+                yaws[side][k] += kept - rel
+                twisted.append((float(t[k]), abs(rel - kept)))
+                moved = True
+        if moved:
+            out[side] = path(side)
+    if shortened:
+        n = len(shortened)
+        changes.append(Change(shortened[0][0], shortened[-1][0], "steps clamped",
+                              f"{n} step{'s' if n > 1 else ''} landed beyond the robot's "
+                              "reach from the place beside the standing foot (an ellipse "
+                              f"{1e3 * reach[0]:.0f} mm along the standing foot, "
+                              f"{1e3 * reach[1]:.0f} mm across; up to "
+                              f"{1e3 * max(f for _, f in shortened):.0f} mm from that "
+                              "place): shortened to it"))
+    if narrowed:
+        n = len(narrowed)
+        changes.append(Change(narrowed[0][0], narrowed[-1][0], "feet apart",
+                              f"{n} step{'s' if n > 1 else ''} landed closer sideways to "
+                              "the standing foot (held where it landed) than the robot's "
+                              f"soles allow ({1e3 * min_gap:.0f} mm; up to "
+                              f"{1e3 * max(f for _, f in narrowed):.0f} mm closer): moved "
+                              "out"))
+    if twisted:
+        n = len(twisted)
+        changes.append(Change(twisted[0][0], twisted[-1][0], "steps turned less",
+                              f"{n} step{'s' if n > 1 else ''} turned the foot against "
+                              "the standing foot further than the hips' yaw ranges allow "
+                              f"(up to {max(f for _, f in twisted):.2f} rad beyond): "
+                              "landed turned as far as they allow"))
     _report_turns(sorted(x for side in SIDES for x in turned[side].items()), turn_rate, changes)
     return out
 

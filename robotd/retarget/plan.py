@@ -79,7 +79,7 @@ class Options:
     lead_out: float = 0.5  # s … as in the last frame after it
     land_error: float = 0.015  # m: the horizontal scale is lowered until every landing is
     # this close to the scaled person's …
-    min_travel: float = 0.4  # … but never below this share of the scale the feet's spread
+    min_travel: float = 0.1  # … but never below this share of the scale the feet's spread
     # needs (`step`)
     land_delay: float = 0.08  # s between the foot's path reaching the floor and its contact
     turn_rate: float = 1.0  # rad/s: a swing turns the foot at most this fast on average (the
@@ -203,7 +203,7 @@ def _balance(parts: Parts, feet_t: dict[str, FootPath], down: dict, t: np.ndarra
         zmp = _cart_table_zmp(pc, 1.0 / opts.rate, float(com0[2]))
     else:
         boxes = _reach_box(parts, feet_t, polys, t, dz)
-        zmp_ref = np.array([_project(_clip_box(shrink(p, opts.margin), b), x)
+        zmp_ref = np.array([_project(_clip_box(_inner(p, opts.margin), b), x)
                             for p, b, x in zip(polys, boxes, pc, strict=True)])
         _reach_change(parts, polys, boxes, pc, zmp_ref, t, opts, changes)
         zmp_ref = _smooth(zmp_ref, int(round(opts.smooth * opts.rate)))
@@ -212,6 +212,25 @@ def _balance(parts: Parts, feet_t: dict[str, FootPath], down: dict, t: np.ndarra
     xi = capture_point(com_xy, 1.0 / opts.rate, float(com0[2]))
     capture = np.array([signed_margin(p, x) for p, x in zip(true_polys, xi, strict=True)])
     return com_xy, zmp, zmp_ref, margin, capture
+
+
+def _inner(poly: np.ndarray, margin: float, keep: float = 0.004) -> np.ndarray:
+    """The polygon shrunk by `margin`; a polygon too narrow for that (one sole of a narrow
+    foot) by `keep` less than the most that leaves it an area instead: a strip along its
+    middle, not its centroid (a narrow sole's centroid can be far ahead of the ankle, where the
+    CoM cannot go)."""
+    out = shrink(poly, margin)
+    if len(out) >= 3 and polygon_area(out) > 1e-10:
+        return out
+    lo, hi = 0.0, margin  # the deepest shrink that leaves an area, to 0.1 mm
+    while hi - lo > 1e-4:
+        mid = 0.5 * (lo + hi)
+        r = shrink(poly, mid)
+        if len(r) >= 3 and polygon_area(r) > 1e-10:
+            lo = mid
+        else:
+            hi = mid
+    return shrink(poly, max(0.0, lo - keep))
 
 
 def _reach_box(parts: Parts, feet: dict[str, FootPath], polys: list[np.ndarray],
@@ -352,7 +371,8 @@ def make_plan(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options) -> Plan:
     half_width = max(float(np.ptp(parts.feet[s].polygon[:, 1])) for s in SIDES) / 2
     min_gap = max(0.9 * gap, 2 * half_width + 0.01)
     feet, travel = _fit_steps(person, schedule, start, start_yaw, (travel, spread), min_gap,
-                              leg, opts, changes)
+                              leg, opts, changes,
+                              None if opts.kinematic else _turn_room(parts, opts))
     t = np.arange(0.0, person.t[-1] + 1e-9, 1.0 / opts.rate)
     feet_t = {s: FootPath(_resample(person.t, feet[s].xyz, t), _resample(person.t,
                                                                            feet[s].yaw, t))
@@ -393,7 +413,8 @@ def _travel(person: Person, step_max: float) -> tuple[float, str | None]:
 
 def _fit_steps(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                start_yaw: dict[str, float], spread: tuple[float, str | None], min_gap: float,
-               leg: float, opts: Options, changes: list[Change]
+               leg: float, opts: Options, changes: list[Change],
+               turn_room: dict[str, tuple[float, float]] | None = None
                ) -> tuple[dict[str, FootPath], float]:
     """The feet's paths and the horizontal scale: the feet's spread's (`_travel`: the scale
     and why it is below 1), lowered (by tenths, to at most `min_travel` of it) until every
@@ -408,6 +429,7 @@ def _fit_steps(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
         feet = foot_paths(person, schedule, start, start_yaw, travel, opts.clearance * leg,
                           min_gap, tried, max_lift=opts.max_lift * leg,
                           reach=(opts.reach * leg, opts.reach_side * leg),
+                          turn_room=turn_room,
                           turn_rate=np.inf if opts.kinematic else opts.turn_rate)
         errors = landing_errors(feet, person, schedule, start, travel)
         worst = float(errors.max()) if len(errors) else 0.0
@@ -426,6 +448,21 @@ def _fit_steps(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                               "slide of the person's stance foot)"))
     changes.extend(tried)
     return feet, travel
+
+
+def _turn_room(parts: Parts, opts: Options) -> dict[str, tuple[float, float]] | None:
+    """Per side, the least and most yaw of that foot against the other's (both from their
+    start yaws) the two hips' yaw ranges allow within `hip_turn` of them (the pelvis between
+    them), None when no range bounds them."""
+    if parts.yaw_range is None:
+        return None
+    out = {}
+    for side in SIDES:
+        other = "right" if side == "left" else "left"
+        lo_s, hi_s = parts.yaw_range[side]
+        lo_o, hi_o = parts.yaw_range[other]
+        out[side] = (opts.hip_turn * (lo_s - hi_o), opts.hip_turn * (hi_s - lo_o))
+    return out
 
 
 def _support(parts: Parts, feet: dict[str, FootPath], down: dict[str, np.ndarray], k: int,
