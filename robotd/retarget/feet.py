@@ -11,11 +11,14 @@ at most `turn_rate` rad per second of swing on average (a person's foot twists a
 beyond a hip yaw servo's no-load speed, and the standing foot must hold the reaction about the
 vertical by friction alone); the turn it leaves out is given up, reported. The feet never come
 closer sideways than `min_gap` (their width at the start pose): a crossing step is widened,
-reported.
+reported. Each landing beside a standing foot is then fitted to that foot as the robot holds it
+(the person's may have slid away meanwhile): within reach of its place beside it, `min_gap`
+clear of it sideways, and turned against it no further than the hips' yaw ranges allow.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,76 +85,106 @@ def foot_paths(person: Person, schedule: Schedule, start: dict[str, np.ndarray],
                           turned.setdefault(side, {}))
 
     out = {side: path(side) for side in SIDES}
-    # each landing beside a standing foot, against where that foot stands now
+    _fit_landings(t, schedule, out, targets, yaws, start, start_yaw, path, reach, min_gap,
+                  turn_room, changes)
+    _report_turns(sorted(x for side in SIDES for x in turned[side].items()), turn_rate, changes)
+    return out
+
+
+@dataclass
+class _Fitted:
+    """What the landings beside a standing foot gave up: (time, by how much) per rule."""
+
+    shortened: list[tuple[float, float]]
+    narrowed: list[tuple[float, float]]
+    twisted: list[tuple[float, float]]
+
+
+def _fit_landings(t: np.ndarray, schedule: Schedule, out: dict[str, FootPath],
+                  targets: dict[str, np.ndarray], yaws: dict[str, np.ndarray],
+                  start: dict[str, np.ndarray], start_yaw: dict[str, float],
+                  path: Callable[[str], FootPath], reach: tuple[float, float], min_gap: float,
+                  turn_room: dict[str, tuple[float, float]] | None,
+                  changes: list[Change]) -> None:
+    """Each landing beside a standing foot, against where that foot stands (held where it
+    landed, which the person's may have slid away from): within `reach` of its place beside it,
+    at least `min_gap` from it sideways (across the two feet's mean heading, as `_keep_apart`
+    measures it) and turned against it within `turn_room`; `out[side]` made again by `path`
+    where a landing moved (reported)."""
+    fitted = _Fitted([], [], [])
     landings = sorted((a, side) for side in SIDES for a, _, down in schedule.phases(side)
                       if down and a > 0)
-    shortened: list[tuple[float, float]] = []
-    narrowed: list[tuple[float, float]] = []
-    twisted: list[tuple[float, float]] = []
     for k, side in landings:
         other = "right" if side == "left" else "left"
         if not schedule.robot[other][k]:
             continue
-        stand, turn = out[other].xyz[k, :2], out[other].yaw[k] - start_yaw[other]
+        stand, heading = out[other].xyz[k, :2], float(out[other].yaw[k])
+        turn = heading - start_yaw[other]
         c, s_ = np.cos(turn), np.sin(turn)
         offset = np.array([[c, -s_], [s_, c]]) @ (start[side] - start[other])
-        d = targets[side][k] - stand - offset
-        heading = out[other].yaw[k]
-        along = np.cos(heading) * d[0] + np.sin(heading) * d[1]
-        across = -np.sin(heading) * d[0] + np.cos(heading) * d[1]
-        far = float(np.hypot(along / reach[0], across / reach[1]))
-        moved = False
-        if far > 1.0:
-            targets[side][k] = stand + offset + d / far
-            shortened.append((float(t[k]), float(np.linalg.norm(d))))
-            moved = True
-        # never closer sideways to the standing foot than min_gap (`_keep_apart` keeps the
-        # person's feet apart, but the robot's standing foot is held where it landed while
-        # the person's slid)
-        mean = 0.5 * (heading + yaws[side][k])  # across the feet's mean heading, as
-        # `_keep_apart` measures it
+        moved = _within_reach(targets[side], k, stand, offset, heading, reach, t, fitted)
+        mean = 0.5 * (heading + yaws[side][k])
         outward = np.array([-np.sin(mean), np.cos(mean)]) * (1.0 if side == "left" else -1.0)
         short = min_gap - float(np.dot(targets[side][k] - stand, outward))
         if short > 0.0:
             targets[side][k] = targets[side][k] + short * outward
-            narrowed.append((float(t[k]), short))
+            fitted.narrowed.append((float(t[k]), short))
             moved = True
         if turn_room is not None:
             rel = yaws[side][k] - start_yaw[side] - turn
-            lo, hi = turn_room[side]
-            if not lo - 1e-9 <= rel <= hi + 1e-9:
-                kept = float(np.clip(rel, lo, hi))
+            kept = float(np.clip(rel, *turn_room[side]))
+            if abs(rel - kept) > 1e-9:
                 yaws[side][k] += kept - rel
-                twisted.append((float(t[k]), abs(rel - kept)))
+                fitted.twisted.append((float(t[k]), abs(rel - kept)))
                 moved = True
         if moved:
             out[side] = path(side)
-    if shortened:
-        n = len(shortened)
-        changes.append(Change(shortened[0][0], shortened[-1][0], "steps clamped",
-                              f"{n} step{'s' if n > 1 else ''} landed beyond the robot's "
-                              "reach from the place beside the standing foot (an ellipse "
-                              f"{1e3 * reach[0]:.0f} mm along the standing foot, "
-                              f"{1e3 * reach[1]:.0f} mm across; up to "
-                              f"{1e3 * max(f for _, f in shortened):.0f} mm from that "
-                              "place): shortened to it"))
-    if narrowed:
-        n = len(narrowed)
-        changes.append(Change(narrowed[0][0], narrowed[-1][0], "feet apart",
-                              f"{n} step{'s' if n > 1 else ''} landed closer sideways to "
-                              "the standing foot (held where it landed) than the robot's "
-                              f"soles allow ({1e3 * min_gap:.0f} mm; up to "
-                              f"{1e3 * max(f for _, f in narrowed):.0f} mm closer): moved "
-                              "out"))
-    if twisted:
-        n = len(twisted)
-        changes.append(Change(twisted[0][0], twisted[-1][0], "steps turned less",
-                              f"{n} step{'s' if n > 1 else ''} turned the foot against "
-                              "the standing foot further than the hips' yaw ranges allow "
-                              f"(up to {max(f for _, f in twisted):.2f} rad beyond): "
-                              "landed turned as far as they allow"))
-    _report_turns(sorted(x for side in SIDES for x in turned[side].items()), turn_rate, changes)
-    return out
+    _report_landings(fitted, reach, min_gap, changes)
+
+
+def _within_reach(target: np.ndarray, k: int, stand: np.ndarray, offset: np.ndarray,
+                  heading: float, reach: tuple[float, float], t: np.ndarray,
+                  fitted: _Fitted) -> bool:
+    """A landing beyond the ellipse `reach` (along, across the standing foot's heading) about
+    its place beside the standing foot (`stand` + `offset`) moved onto it; whether it moved."""
+    d = target[k] - stand - offset
+    along = np.cos(heading) * d[0] + np.sin(heading) * d[1]
+    across = -np.sin(heading) * d[0] + np.cos(heading) * d[1]
+    far = float(np.hypot(along / reach[0], across / reach[1]))
+    if far <= 1.0:
+        return False
+    target[k] = stand + offset + d / far
+    fitted.shortened.append((float(t[k]), float(np.linalg.norm(d))))
+    return True
+
+
+def _report_landings(fitted: _Fitted, reach: tuple[float, float], min_gap: float,
+                     changes: list[Change]) -> None:
+    def steps(n: int) -> str:
+        return f"{n} step{'s' if n > 1 else ''}"
+
+    if fitted.shortened:
+        x = fitted.shortened
+        changes.append(Change(x[0][0], x[-1][0], "steps clamped",
+                              f"{steps(len(x))} landed beyond the robot's reach from the place "
+                              f"beside the standing foot (an ellipse {1e3 * reach[0]:.0f} mm "
+                              f"along the standing foot, {1e3 * reach[1]:.0f} mm across; up to "
+                              f"{1e3 * max(f for _, f in x):.0f} mm from that place): "
+                              "shortened to it"))
+    if fitted.narrowed:
+        x = fitted.narrowed
+        changes.append(Change(x[0][0], x[-1][0], "feet apart",
+                              f"{steps(len(x))} landed closer sideways to the standing foot "
+                              "(held where it landed) than the robot's soles allow "
+                              f"({1e3 * min_gap:.0f} mm; up to "
+                              f"{1e3 * max(f for _, f in x):.0f} mm closer): moved out"))
+    if fitted.twisted:
+        x = fitted.twisted
+        changes.append(Change(x[0][0], x[-1][0], "steps turned less",
+                              f"{steps(len(x))} turned the foot against the standing foot "
+                              "further than the hips' yaw ranges allow (up to "
+                              f"{max(f for _, f in x):.2f} rad beyond): landed turned as far "
+                              "as they allow"))
 
 
 def _report_turns(slowed: list[tuple[float, float]], turn_rate: float,
