@@ -160,32 +160,25 @@ def _within_reach(target: np.ndarray, k: int, stand: np.ndarray, offset: np.ndar
 
 def _report_landings(fitted: _Fitted, reach: tuple[float, float], min_gap: float,
                      changes: list[Change]) -> None:
-    def steps(n: int) -> str:
-        return f"{n} step{'s' if n > 1 else ''}"
-
-    if fitted.shortened:
-        x = fitted.shortened
-        changes.append(Change(x[0][0], x[-1][0], "steps clamped",
-                              f"{steps(len(x))} landed beyond the robot's reach from the place "
-                              f"beside the standing foot (an ellipse {1e3 * reach[0]:.0f} mm "
-                              f"along the standing foot, {1e3 * reach[1]:.0f} mm across; up to "
-                              f"{1e3 * max(f for _, f in x):.0f} mm from that place): "
-                              "shortened to it"))
-    if fitted.narrowed:
-        x = fitted.narrowed
-        changes.append(Change(x[0][0], x[-1][0], "feet apart",
-                              f"{steps(len(x))} landed closer sideways to the standing foot "
-                              "(held where it landed) than the robot's soles allow "
-                              f"({1e3 * min_gap:.0f} mm; up to "
-                              f"{1e3 * max(f for _, f in x):.0f} mm closer): moved out"))
-    if fitted.twisted:
-        x = fitted.twisted
-        changes.append(Change(x[0][0], x[-1][0], "steps turned less",
-                              f"{steps(len(x))} turned the foot against the standing foot "
-                              "further than the hips' yaw ranges allow (up to "
-                              f"{max(f for _, f in x):.2f} rad beyond): landed turned as far "
-                              "as they allow"))
-
+    """One change per rule that moved a landing: its span, how many, the most it moved."""
+    rules = (
+        (fitted.shortened, "steps clamped", lambda most: (
+            "landed beyond the robot's reach from the place beside the standing foot (an "
+            f"ellipse {1e3 * reach[0]:.0f} mm along the standing foot, {1e3 * reach[1]:.0f} mm "
+            f"across; up to {1e3 * most:.0f} mm from that place): shortened to it")),
+        (fitted.narrowed, "feet apart", lambda most: (
+            "landed closer sideways to the standing foot (held where it landed) than the "
+            f"robot's soles allow ({1e3 * min_gap:.0f} mm; up to {1e3 * most:.0f} mm closer): "
+            "moved out")),
+        (fitted.twisted, "steps turned less", lambda most: (
+            "turned the foot against the standing foot further than the hips' yaw ranges "
+            f"allow (up to {most:.2f} rad beyond): landed turned as far as they allow")))
+    for moved, what, text in rules:
+        if moved:
+            n = len(moved)
+            changes.append(Change(moved[0][0], moved[-1][0], what,
+                                  f"{n} step{'s' if n > 1 else ''} "
+                                  + text(max(f for _, f in moved))))
 
 def _report_turns(slowed: list[tuple[float, float]], turn_rate: float,
                   changes: list[Change]) -> None:
