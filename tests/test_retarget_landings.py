@@ -25,6 +25,7 @@ from tests.support.bvh_clips import lift_left_turning, write_clip
 
 RATE = 100.0
 GAP = 0.07  # m: the feet's least sideways distance in these tests
+START = {"left": np.array([0.025, 0.05]), "right": np.array([0.025, -0.05])}  # the soles' xy
 
 
 def _smooth(t: np.ndarray, t0: float, t1: float) -> np.ndarray:
@@ -50,18 +51,15 @@ def _person_and_schedule() -> tuple[Person, Schedule]:
     return person, Schedule(t, down, {s: d.copy() for s, d in down.items()})
 
 
-def _paths(turn_room=None, changes=None):
-    person, schedule = _person_and_schedule()
-    start = {"left": np.array([0.025, 0.05]), "right": np.array([0.025, -0.05])}
-    out = foot_paths(person, schedule, start, {"left": 0.0, "right": 0.0}, 1.0, 0.02, GAP,
-                     [] if changes is None else changes, reach=(0.2, 0.2),
-                     turn_room=turn_room)
-    return person, out
+def _paths(person, schedule, changes, turn_room=None):
+    return foot_paths(person, schedule, START, {"left": 0.0, "right": 0.0}, 1.0, 0.02, GAP,
+                      changes, reach=(0.2, 0.2), turn_room=turn_room)
 
 
 def test_a_step_lands_no_closer_to_the_held_standing_foot_than_the_soles_allow():
     changes = []
-    person, out = _paths(changes=changes)
+    person, schedule = _person_and_schedule()
+    out = _paths(person, schedule, changes)
     land = int(round(1.8 * RATE))
     left, right = out["left"].xyz, out["right"].xyz
     assert np.allclose(left[:, :2], [0.025, 0.05])  # held where it stood, not slid
@@ -80,12 +78,10 @@ def test_a_landing_turns_within_what_the_hips_yaw_ranges_allow():
     person.turns["right_ankle"] = np.array([[[np.cos(a), -np.sin(a), 0.0],
                                              [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]]
                                             for a in turn])
-    start = {"left": np.array([0.025, 0.05]), "right": np.array([0.025, -0.05])}
     room = {"left": (-0.2, 0.2), "right": (-0.2, 0.2)}
     for given, landed in ((None, 0.5), (room, 0.2)):
         changes = []
-        out = foot_paths(person, schedule, start, {"left": 0.0, "right": 0.0}, 1.0, 0.02, GAP,
-                         changes, reach=(0.2, 0.2), turn_room=given)
+        out = _paths(person, schedule, changes, turn_room=given)
         yaw = out["right"].yaw
         assert yaw[int(round(1.8 * RATE))] - out["left"].yaw[0] == pytest.approx(landed,
                                                                                  abs=1e-9)

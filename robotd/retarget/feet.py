@@ -180,6 +180,7 @@ def _report_landings(fitted: _Fitted, reach: tuple[float, float], min_gap: float
                                   f"{n} step{'s' if n > 1 else ''} "
                                   + text(max(f for _, f in moved))))
 
+
 def _report_turns(slowed: list[tuple[float, float]], turn_rate: float,
                   changes: list[Change]) -> None:
     """The "swing turns" change of the swings whose turn was bounded, (landing time, rad

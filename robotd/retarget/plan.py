@@ -216,21 +216,14 @@ def _balance(parts: Parts, feet_t: dict[str, FootPath], down: dict, t: np.ndarra
 
 def _inner(poly: np.ndarray, margin: float, keep: float = 0.004) -> np.ndarray:
     """The polygon shrunk by `margin`; a polygon too narrow for that (one sole of a narrow
-    foot) by `keep` less than the most that leaves it an area instead: a strip along its
-    middle, not its centroid (a narrow sole's centroid can be far ahead of the ankle, where the
-    CoM cannot go)."""
+    foot) by `keep` less than the most that leaves it an area instead (`shrink` keeps an area
+    up to its centroid's distance from the nearest edge): a strip along its middle, not its
+    centroid (a narrow sole's centroid can be far ahead of the ankle, where the CoM cannot
+    go)."""
     out = shrink(poly, margin)
     if len(out) >= 3 and polygon_area(out) > 1e-10:
         return out
-    lo, hi = 0.0, margin  # the deepest shrink that leaves an area, to 0.1 mm
-    while hi - lo > 1e-4:
-        mid = 0.5 * (lo + hi)
-        r = shrink(poly, mid)
-        if len(r) >= 3 and polygon_area(r) > 1e-10:
-            lo = mid
-        else:
-            hi = mid
-    return shrink(poly, max(0.0, lo - keep))
+    return shrink(poly, max(0.0, signed_margin(poly, np.mean(poly, axis=0)) - keep))
 
 
 def _reach_box(parts: Parts, feet: dict[str, FootPath], polys: list[np.ndarray],
