@@ -32,14 +32,18 @@ demo: $(VENV)/.installed-plot,studio
 	$(BIN)/robotd check configs/human34.yaml
 	$(BIN)/python -m robotd.apps.demo
 
+# The tests run on every core (pytest-xdist), a whole file to a worker: a file's tests share its
+# set-ups (one daemon, one browser) and run in the file's order, as they do alone.
+PYTEST  := $(BIN)/python -m pytest -n auto --dist loadfile
+
 test: $(VENV)/.installed-test
 	$(BIN)/ruff check robotd tests benchmarks
-	$(BIN)/python -m pytest
+	$(PYTEST)
 
 # Everything but the slow, browser and system tests (pyproject.toml's markers): under a minute.
 test-fast: $(VENV)/.installed-test
 	$(BIN)/ruff check robotd tests benchmarks
-	$(BIN)/python -m pytest -m "not slow and not browser and not system"
+	$(PYTEST) -m "not slow and not browser and not system"
 
 # The documentation site (mkdocs.yml, docs/), built strictly: a broken link or a missing page fails.
 SITE    ?= site

@@ -221,10 +221,12 @@ def _recipe(target: str, stamp: str) -> list[str]:
 
 
 def test_make_test_is_lint_then_the_suite():
-    """`make test` is ruff on the code, then the whole pytest suite; run here for real, its
-    pytest narrowed to one test (this test is part of the suite it runs)."""
+    """`make test` is ruff on the code, then the whole pytest suite on every core, a file to a
+    worker; run here for real, its pytest narrowed to one test (this test is part of the suite it
+    runs)."""
     assert _recipe("test", ".venv/.installed-test") == [
-        ".venv/bin/ruff check robotd tests benchmarks", ".venv/bin/python -m pytest"]
+        ".venv/bin/ruff check robotd tests benchmarks",
+        ".venv/bin/python -m pytest -n auto --dist loadfile"]
     env = dict(os.environ, PYTEST_ADDOPTS="tests/test_docs.py -p no:cacheprovider "
                                           "-k test_readme_is_at_most_300_lines")
     out = subprocess.run(["make", "--no-print-directory", "-o", ".venv/.installed-test",
