@@ -283,7 +283,9 @@ buses:
 # ankles 25.5 N·m/rad) gives 45 % margin over that; poppy_punch stands from P 56 to at least 96.
 # The torso, arms and head keep their factory gains (a stiffer servo oscillates and heats more,
 # and they carry little of the standing load). On the robot, raise P only as far as it stays
-# free of buzzing, and watch the servos' temperature.
+# free of buzzing, and watch the servos' temperature. On one foot P 64 is not enough: the stance
+# ankle and knee give way under gravity (`robotd check`: 4.2 N·m/rad too soft; they hold from
+# about P 86), so `robotd retarget` does a person's steps with both feet down.
 joints:
   l_hip_x: {id: 11, servo: MX-28(1.0), bus: legs, range: [-0.4, 0.06], gains: {p: 64}}  # roll: + inward (the feet are 4.3 cm apart)
   l_hip_z: {id: 12, servo: MX-28(1.0), bus: legs, range: [-0.25, 0.15], gains: {p: 64}}  # yaw: + toes in

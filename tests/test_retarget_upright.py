@@ -131,6 +131,24 @@ def test_a_robot_whose_soles_leave_no_room_for_the_capture_margin_keeps_both_fee
         assert not all(bool(kin.down[s].all()) for s in SIDES)
 
 
+def test_a_robot_whose_servos_are_too_soft_for_one_foot_keeps_both_feet_down(tmp_path):
+    """The OP3's soles leave room for one foot, but with its servos as soft as 2 N·m/rad
+    (`sim.actuator.kp`, the springs robotd models them as) its stance ankle and knee give way
+    under gravity on either foot (`robotd.model.one_foot`): the walk's steps become weight
+    shifts, reported with the joints that give way, and not as soles too narrow."""
+    soft = tmp_path / "op3_soft.yaml"
+    soft.write_text(OP3.read_text() + "\nsim: {actuator: {kp: 2.0}}\n")
+    robot, parts, _, plan = _plan(soft, WALK)
+    assert parts.one_foot_room > 0 and parts.too_soft is not None
+    assert parts.too_soft.margin < 0 and "ank_pitch" in parts.too_soft.mode[0]
+    assert all(bool(plan.down[s].all()) for s in SIDES)
+    (change,) = [c for c in plan.changes if c.what == "no single support"]
+    assert "too soft" in change.detail and parts.too_soft.mode[0] in change.detail
+    assert "too narrow" not in change.detail
+    _, shipped, _, _ = _plan(OP3, WALK)
+    assert shipped.too_soft is None
+
+
 def test_the_pelvis_never_rises_above_the_standing_pose():
     """A segment that starts where the person stands low (2 s into the walk, mid-step) has the
     person's pelvis rise above its first frame later on: the robot's CoM stays at or below its

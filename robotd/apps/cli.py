@@ -31,6 +31,7 @@ from robotd.core.shipped import choreography_path
 from robotd.core.validation import reference
 from robotd.core.yamlio import file_problem
 from robotd.install import cli as install_cli
+from robotd.model.one_foot import one_foot
 from robotd.model.reach import gravity_loads, reaches
 from robotd.model.robot import Robot, load_robot, sole_corners
 from robotd.model.servo_map import servo_map
@@ -90,6 +91,8 @@ def robot_summary(robot: Robot) -> dict:
                    "range": b.range_words} for b in found.bends],
         "warnings": mirror_warnings(found),
         "servo_gains": servo_gains(robot),
+        "one_foot": [{"contact": f.contact, "margin": round(f.margin, 4), "holds": f.holds,
+                      "mode": list(f.mode)} for f in one_foot(robot)],
         **(arm_summary(robot) if robot.fixed_base else {}),
     }
 
@@ -191,6 +194,12 @@ def _print_gains_contacts(s: dict) -> None:
                   f"{len(c['polygon']):>7}  {c['area'] * 1e4:7.1f} cm²")
         print(f"\nsupport polygon of the active contacts: {len(s['support_polygon'])} corners, "
               f"{s['support_area'] * 1e4:.1f} cm²")
+    for f in s["one_foot"]:
+        print(f"on {f['contact']} alone: the servos hold the robot up with {f['margin']:+.2f} "
+              "N·m/rad against gravity" if f["holds"] else
+              f"on {f['contact']} alone: the servos are {-f['margin']:.2f} N·m/rad too soft to "
+              f"hold the robot up ({', '.join(f['mode'])} give way under gravity whatever their "
+              "goals)")
 
 
 def _print_arm(s: dict) -> None:

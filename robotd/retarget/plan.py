@@ -139,7 +139,7 @@ def _person(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options
                                 mirror=opts.mirror), opts.lead_in, opts.lead_out)
     schedule = detect(person, parts.leg, Thresholds())
     changes = list(schedule.changes)
-    if not opts.kinematic and parts.one_foot_room < 0:
+    if not opts.kinematic and (parts.one_foot_room < 0 or parts.too_soft is not None):
         _both_feet_down(schedule, parts, changes)
     if not opts.kinematic and opts.min_swing > 0:
         person, schedule = _slow_swings(person, schedule,
@@ -150,9 +150,8 @@ def _person(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options
 
 
 def _both_feet_down(schedule: Schedule, parts: Parts, changes: list[Change]) -> None:
-    """A robot whose soles leave no room for the solver's capture margin cannot stand on one
-    foot (`Parts.one_foot_room`): every step of the person becomes a weight shift, both feet
-    down throughout (reported)."""
+    """A robot that cannot stand on one foot (`_one_foot_refusal`): every step of the person
+    becomes a weight shift, both feet down throughout (reported)."""
     t = schedule.t
     lifts = sum(1 for side in SIDES for _, _, down in schedule.phases(side) if not down)
     if not lifts:
@@ -160,10 +159,25 @@ def _both_feet_down(schedule: Schedule, parts: Parts, changes: list[Change]) -> 
     for side in SIDES:
         schedule.robot[side][:] = True
     changes.append(Change(float(t[0]), float(t[-1]), "no single support",
-                          f"the robot's soles are {1e3 * -parts.one_foot_room:.0f} mm too narrow "
-                          "for the solver's capture margin on one foot (control.balance "
-                          f"zmp_margin + capture_margin): the {lifts} steps done with both feet "
+                          f"{_one_foot_refusal(parts)}: the {lifts} steps done with both feet "
                           "down"))
+
+
+def _one_foot_refusal(parts: Parts) -> str:
+    """Why the robot cannot stand on one foot: its soles leave no room for the solver's capture
+    margin (`Parts.one_foot_room`), or its servos, as springs, do not hold it up on one sole
+    (`Parts.too_soft`), or both."""
+    why = []
+    if parts.one_foot_room < 0:
+        why.append(f"the robot's soles are {1e3 * -parts.one_foot_room:.0f} mm too narrow for "
+                   "the solver's capture margin on one foot (control.balance zmp_margin + "
+                   "capture_margin)")
+    soft = parts.too_soft
+    if soft is not None:
+        why.append(f"on {soft.contact} alone its servos are {-soft.margin:.1f} N·m/rad too soft "
+                   f"to hold it up against gravity ({', '.join(soft.mode)} give way, whatever "
+                   "their goals; stiffer servo gains there would hold it)")
+    return "; and ".join(why)
 
 
 def _pelvis_height(person: Person, t: np.ndarray, parts: Parts, opts: Options,

@@ -10,6 +10,7 @@ import pinocchio as pin
 
 from robotd.core.errors import UserError
 from robotd.core.geometry import convex_hull
+from robotd.model.one_foot import OneFoot, one_foot
 from robotd.model.robot import Contact, Robot
 from robotd.model.stance import _side
 from robotd.retarget.leg_reach import LegReach, leg_reach
@@ -40,6 +41,9 @@ class Parts:
     # how far the pelvis can drop and the CoM move with both soles fixed at the start, the legs
     # within a share of their ranges (None: not found)
     reach: LegReach | None = None
+    # the foot whose servos, as springs, do not hold the robot on it alone (the weaker one;
+    # `robotd.model.one_foot`); None: both feet hold it
+    too_soft: OneFoot | None = None
 
     def sole(self, side: str) -> pin.SE3:
         return self.placement[self.feet[side].frame]
@@ -103,7 +107,11 @@ def find_parts(robot: Robot, given: dict[str, str]) -> Parts:
     ranges = {s: _yaw_range(robot, data, feet[s].frame_id) for s in SIDES}
     yaw_range = None if any(r is None for r in ranges.values()) else ranges
     reach = leg_reach(robot, [feet[s] for s in SIDES])
-    return Parts(feet, hands, head, pelvis, placement, com, leg, room, yaw_range, reach)
+    names = {feet[s].name for s in SIDES}
+    soft = [f for f in one_foot(robot) if f.contact in names and not f.holds]
+    too_soft = min(soft, key=lambda f: f.margin) if soft else None
+    return Parts(feet, hands, head, pelvis, placement, com, leg, room, yaw_range, reach,
+                 too_soft)
 
 
 def _yaw_range(robot: Robot, data: pin.Data, fid: int, vertical: float = 0.8
