@@ -4,6 +4,7 @@ time"), never a wall-clock sleep: the machine being busy changes nothing but how
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from collections.abc import Callable
 
@@ -12,6 +13,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+import robotd.motion.motion as motion_module
 from robotd.bus.mock import MockBus
 from robotd.choreography import Choreography, load_choreography
 from robotd.model import load_robot
@@ -90,6 +92,45 @@ def test_solver_exception_faults_instead_of_killing_the_loop(running):
     assert "LinAlgError" in daemon.reason
     rig.run_for(0.2)
     assert rig.thread.is_alive() and daemon.state == "faulted"
+
+
+def test_a_plan_held_too_long_faults_and_resume_moves_it_again(running, monkeypatch):
+    """A plan whose ticks all hold (no try keeps the strict constraints: forced here by a solver
+    that reports every tick held) keeps its pose and its goals; after `control.fault.max_hold`
+    (1 s) of daemon time on end the robot is faulted, the reason naming the hold, the last goals
+    still held. `resume` recovers the motion where the body is, and with the solver itself
+    again it moves."""
+    robot, mock, daemon, rig = running
+    assert robot.config.control.fault.max_hold == 1.0
+    real = motion_module.solve
+
+    def holding(*args, **kwargs):
+        sol = real(*args, **kwargs)
+        return dataclasses.replace(sol, a=np.zeros_like(sol.a), held=True, valid=False,
+                                   hold_reason="no try kept the contacts (a forced hold)")
+
+    rig.run_for(0.2)
+    monkeypatch.setattr(motion_module, "solve", holding)
+    rig.run_for(0.1)
+    goals, t = _goal_ticks(mock), daemon.motion.t
+    rig.run_for(0.6)
+    held = daemon.faults.held_for
+    assert daemon.state == "running" and 0.65 <= held < 0.75, held
+    assert _goal_ticks(mock) == goals and not daemon.motion.v.any()
+    assert daemon.motion.t > t + 0.55  # the choreography's clock goes on
+    rig.wait_state("faulted", within=0.4)
+    assert "the plan has held its pose for 1.00 s (control.fault.max_hold 1 s): no try kept " \
+           "the contacts (a forced hold)" in daemon.reason, daemon.reason
+    rig.run_for(0.2)
+    assert daemon.state == "faulted" and _goal_ticks(mock) == goals
+    monkeypatch.undo()
+    assert rig.ask("resume")["ok"]
+    rig.wait_state("running", within=10.0)
+    t = daemon.motion.t
+    rig.run_for(0.5)
+    assert daemon.state == "running" and daemon.faults.held_for == 0.0
+    assert daemon.motion.t > t + 0.45
+    assert not daemon.solution.held and daemon.solution.valid
 
 
 @pytest.mark.slow

@@ -212,6 +212,9 @@ class FaultSpec:
     reply_window: float = spec(0.1, unit="s", gt=0,
                                doc="missing servo replies for this long → faulted")
     action: Literal["hold", "torque_off"] = spec("hold", doc="what a fault does to the servos")
+    max_hold: float | None = spec(1.0, unit="s", gt=0, le=60,
+                                  doc="the plan holding its pose (no tick the solver could "
+                                      "integrate) this long on end → faulted (never when null)")
     bus_watchdog: float | None = spec(None, unit="s", gt=0, le=2.54,
                                       doc="servo-side Bus Watchdog: servos stop by themselves "
                                           "when no goal arrives for this long (off when null)")

@@ -8,6 +8,7 @@ import logging
 from typing import Any
 
 from robotd.bus.base import BusError, BusGone, Present
+from robotd.solver import Solution
 
 log = logging.getLogger("robotd.daemon")
 
@@ -16,12 +17,28 @@ REOPEN_EVERY = 1.0  # s between attempts to reopen a vanished bus
 
 class Faults:
     """The kernel's fault handling; `solver_failed`: the last fault was the solver's (resume
-    recovers it)."""
+    recovers it); `held_for`: how long the plan has held its pose on end (s of motion)."""
 
     def __init__(self, kernel: Any):
         self.kernel = kernel
         self.solver_failed = False
         self.next_reopen = 0.0
+        self.held_for = 0.0
+
+    def held_too_long(self, sol: Solution, dt: float) -> bool:
+        """A plan that holds its pose (no try kept the strict constraints, the tick not
+        integrated) for `control.fault.max_hold` s on end faults the robot: the last valid goals
+        stay, and `resume` recovers the motion where the body is (`Motion.recover`). True when
+        this tick faulted."""
+        self.held_for = self.held_for + dt if sol.held else 0.0
+        limit = self.kernel.cfg.fault.max_hold
+        if limit is None or self.held_for < limit - 1e-9:
+            return False
+        held, self.held_for = self.held_for, 0.0
+        self.solver_failed = True
+        self.fault(f"the plan has held its pose for {held:.2f} s (control.fault.max_hold "
+                   f"{limit:g} s): {sol.hold_reason}; the last valid goals are held")
+        return True
 
     def take_present(self, present: Present) -> None:
         """A read made on the wire: the readings, who answered and who did not (silence)."""

@@ -446,6 +446,8 @@ class Daemon:
         self.solution = sol
         self.corrected += sol.corrected
         self.invalid += not sol.valid
+        if self.faults.held_too_long(sol, dt):
+            return
         goals = tick.goal[self.servo_k]
         for shape in self.hooks.shape_goals:  # the leader's joints (leader–follower)
             goals = shape(goals)
