@@ -96,3 +96,61 @@ def test_a_fixed_base_robot_has_no_stance(tmp_path):
     arm = load_robot(one_link_arm(tmp_path / "arm.yaml",
                                   "{id: 3, servo: XL430-W250, range: [-1.5, 1.5]}"))
     assert one_foot(arm) == []
+
+
+def _pogo(tmp_path, kp: float):
+    """A 1 kg body 0.3 m above one ankle (pitch) on a 30 cm square sole: on that sole the
+    margin is kp − m g h = kp − 2.943 N·m/rad (the foot does not move)."""
+    return load_robot(write_yaml(tmp_path / f"pogo_{kp:g}.yaml", {
+        "name": "pogo",
+        "model": {"links": [
+            {"name": "body", "mass": 1.0, "com": [0, 0, 0],
+             "inertia": [0.01, 0, 0, 0.01, 0, 0.01]},
+            {"name": "foot", "parent": "body",
+             "joint": {"name": "ankle", "type": "revolute", "axis": [0, 1, 0],
+                       "xyz": [0, 0, -0.3], "limit": [-1.0, 1.0]},
+             "mass": 0.05, "com": [0, 0, -0.01], "inertia": [1e-5, 0, 0, 1e-5, 0, 1e-5]}]},
+        "frames": {"sole": {"parent": "foot", "xyz": [0, 0, -0.02]}},
+        "contacts": {"foot": {"frame": "sole", "rectangle": {"size": [0.3, 0.3]}, "mu": 1.0}},
+        "joints": {"ankle": {"id": 1, "servo": "XM430-W350", "range": [-1.0, 1.0]}},
+        "sim": {"actuator": {"kp": kp}},
+    }))
+
+
+@pytest.mark.parametrize("share", [0.7, 1.3])
+def test_in_physics_the_body_falls_exactly_when_the_margin_is_negative(tmp_path, share):
+    """MuJoCo: the pogo tilted 0.1 rad, its foot flat, the servo's goal upright. At 0.7 of
+    m g h the margin is negative and the body falls over; at 1.3 of it the margin is positive
+    and the body stays within its first tilt. (The tilt is past the
+    servo's dry friction, 0.03 N·m, which holds a lean of 0.03 rad either way.)"""
+    mujoco = pytest.importorskip("mujoco")  # noqa: F841 - the simulation's extra
+    from robotd.sim import SimWorld  # lazy: mujoco, the sim extra
+
+    robot = _pogo(tmp_path, share * 1.0 * G * 0.3)
+    (f,) = one_foot(robot)
+    assert f.margin == pytest.approx((share - 1) * G * 0.3, abs=1e-6)
+    model, data = robot.model, robot.model.createData()
+    contact = robot.contacts[0]
+    pin.framesForwardKinematics(model, data, robot.q0)
+    sole = data.oMf[contact.frame_id].copy()
+    q = robot.q0.copy()
+    q[:7] = pin.SE3ToXYZQUAT(pin.SE3.Identity())
+    q[robot.joint("ankle").idx_q] = -0.1
+    pin.framesForwardKinematics(model, data, q)
+    base = sole * data.oMf[contact.frame_id].inverse()  # the foot flat where it stood
+    q[:7] = pin.SE3ToXYZQUAT(base)
+    assert pin.log3(base.rotation)[1] == pytest.approx(0.1)  # the body tilted 0.1 rad
+    pin.framesForwardKinematics(model, data, q)
+    assert np.allclose(data.oMf[contact.frame_id].homogeneous, sole.homogeneous, atol=1e-9)
+    world = SimWorld(robot)
+    world.place(q)
+    world.set_goals(np.zeros(1))
+    world.set_torque(True)
+    tilts = []  # the body's, from the vertical
+    for k in range(1, 31):
+        world.advance(0.1 * k)
+        tilts.append(float(np.arccos(min(1.0, world.sample().upright))))
+    if f.holds:
+        assert max(tilts) < 0.101, tilts
+    else:
+        assert tilts[-1] > 0.4, tilts  # four times its first tilt, and growing

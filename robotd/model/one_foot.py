@@ -13,7 +13,8 @@ K + M g ∇²z_com is positive definite. Its smallest eigenvalue is the margin [
 some combination of the joints (the mode: the stance ankle and knee pitching together, on a
 tall robot with soft legs) gives way under gravity whatever goals are sent, and a motion
 streamed open loop (robotd reads no IMU) cannot stay on that sole. Two soles down close the
-chain and are far stiffer; this is about standing on one.
+chain and are far stiffer; this is about standing on one. (The servos' dry friction holds a
+small lean against a negative margin; beyond that lean the body falls.)
 
 The Hessian is central differences of the gradient of z_com along the joint motions that keep
 the sole in place, the gradient from Pinocchio's Jacobians: the base's twist that keeps the
