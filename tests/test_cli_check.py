@@ -95,6 +95,15 @@ def test_config_reference_lists_every_key():
     for key in ("joints.<name>.range", "contacts.<name>.mu", "control.rate_hz",
                 "model.links[].joint.axis", "bus.return_delay", "control.stop.torque"):
         assert re.search(rf"\| `{re.escape(key)}` \|", out.stdout), key
+    defaults = {row.split("|")[1].strip(" `"): row.split("|")[4].strip()
+                for row in out.stdout.splitlines()[2:]}
+    # A section's default is its keys' rows, not a dump of the whole section in one cell.
+    assert defaults["control"] == defaults["control.gains"] == "the defaults of its keys"
+    # Where a section sets its keys otherwise than they default, it says how.
+    assert defaults["control.gains.contact"] == "{kp: 25.0, kd: 10.0}"
+    assert defaults["control.gains.contact.kp"] == "required"
+    assert not any("Spec(" in d for d in defaults.values()), \
+        [k for k, d in defaults.items() if "Spec(" in d]
 
 
 @pytest.mark.slow

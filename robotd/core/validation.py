@@ -328,12 +328,8 @@ def reference(cls: type, prefix: str = "") -> list[tuple[str, str, str, str, str
     for f in dataclasses.fields(cls):
         tp = hints[f.name]
         key = f"{prefix}{f.name}"
-        if f.default is not MISSING:
-            default = "—" if f.default is None else repr(f.default)
-        elif f.default_factory is not MISSING:
-            default = repr(f.default_factory())
-        else:
-            default = "required"
+        value = _field_default(f)
+        default = "required" if value is MISSING else _default_text(value)
         inner = _inner_dataclass(tp)
         rows.append((key, describe(tp) if inner is None else "mapping", f.metadata.get("unit", ""),
                      default, f.metadata.get("doc", "")))
@@ -342,6 +338,43 @@ def reference(cls: type, prefix: str = "") -> list[tuple[str, str, str, str, str
                                 "[]." if get_origin(_strip_optional(tp)) is list else ".")
             rows.extend(reference(inner, sub_prefix))
     return rows
+
+
+def _field_default(f: dataclasses.Field) -> Any:
+    """A field's default value, or MISSING when the key is required."""
+    if f.default is not MISSING:
+        return f.default
+    if f.default_factory is not MISSING:
+        return f.default_factory()
+    return MISSING
+
+
+def _default_text(value: Any) -> str:
+    """A default as the reference shows it. A nested mapping's default names only the keys it
+    sets otherwise than their own defaults (`{kp: 25.0, kd: 10.0}`); one that sets none is its
+    keys' own defaults, listed in the rows below it."""
+    if value is None:
+        return "—"
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return _flow(value) if _overrides(value) else "the defaults of its keys"
+    return repr(value)
+
+
+def _overrides(value: Any) -> list[tuple[str, Any]]:
+    """The keys of a dataclass value that differ from their fields' defaults (or are required)."""
+    out = []
+    for f in dataclasses.fields(value):
+        own, default = getattr(value, f.name), _field_default(f)
+        if default is MISSING or own != default:
+            out.append((f.name, own))
+    return out
+
+
+def _flow(value: Any) -> str:
+    """A value in one line: a dataclass as `{key: value, ...}` of the keys it sets."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return "{" + ", ".join(f"{k}: {_flow(v)}" for k, v in _overrides(value)) + "}"
+    return "—" if value is None else repr(value)
 
 
 def _strip_optional(tp: Any) -> Any:
