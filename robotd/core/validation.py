@@ -292,12 +292,8 @@ def parse(cls: type, raw: Any, path: KeyPath, src: Source) -> Any:
         elif f.default is MISSING and f.default_factory is MISSING and name not in misspelt:
             src.problem(path + (name,), "missing required key",
                         expected=f"{describe(hints[name])}: {f.metadata.get('doc', '')}")
-        if f.default is not MISSING:
-            values[name] = f.default
-        elif f.default_factory is not MISSING:
-            values[name] = f.default_factory()
-        else:
-            values[name] = None
+        default = _field_default(f)
+        values[name] = None if default is MISSING else default
     obj = cls(**values)
     return obj
 
@@ -353,11 +349,9 @@ def _default_text(value: Any) -> str:
     """A default as the reference shows it. A nested mapping's default names only the keys it
     sets otherwise than their own defaults (`{kp: 25.0, kd: 10.0}`); one that sets none is its
     keys' own defaults, listed in the rows below it."""
-    if value is None:
-        return "—"
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return _flow(value) if _overrides(value) else "the defaults of its keys"
-    return repr(value)
+    if dataclasses.is_dataclass(value) and not isinstance(value, type) and not _overrides(value):
+        return "the defaults of its keys"
+    return _flow(value)
 
 
 def _overrides(value: Any) -> list[tuple[str, Any]]:

@@ -139,8 +139,9 @@ def _person(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options
                                 mirror=opts.mirror), opts.lead_in, opts.lead_out)
     schedule = detect(person, parts.leg, Thresholds())
     changes = list(schedule.changes)
-    if not opts.kinematic and (parts.one_foot_room < 0 or parts.too_soft is not None):
-        _both_feet_down(schedule, parts, changes)
+    refusal = "" if opts.kinematic else _one_foot_refusal(parts)
+    if refusal:
+        _both_feet_down(schedule, refusal, changes)
     if not opts.kinematic and opts.min_swing > 0:
         person, schedule = _slow_swings(person, schedule,
                                         opts.min_swing * np.sqrt(parts.leg / GRAVITY), changes)
@@ -149,9 +150,9 @@ def _person(clip: Clip, m: SkeletonMap, parts: Parts, opts: Options
     return person, schedule, changes
 
 
-def _both_feet_down(schedule: Schedule, parts: Parts, changes: list[Change]) -> None:
-    """A robot that cannot stand on one foot (`_one_foot_refusal`): every step of the person
-    becomes a weight shift, both feet down throughout (reported)."""
+def _both_feet_down(schedule: Schedule, refusal: str, changes: list[Change]) -> None:
+    """A robot that cannot stand on one foot (`refusal`: why, from `_one_foot_refusal`): every
+    step of the person becomes a weight shift, both feet down throughout (reported)."""
     t = schedule.t
     lifts = sum(1 for side in SIDES for _, _, down in schedule.phases(side) if not down)
     if not lifts:
@@ -159,14 +160,13 @@ def _both_feet_down(schedule: Schedule, parts: Parts, changes: list[Change]) -> 
     for side in SIDES:
         schedule.robot[side][:] = True
     changes.append(Change(float(t[0]), float(t[-1]), "no single support",
-                          f"{_one_foot_refusal(parts)}: the {lifts} steps done with both feet "
-                          "down"))
+                          f"{refusal}: the {lifts} steps done with both feet down"))
 
 
 def _one_foot_refusal(parts: Parts) -> str:
-    """Why the robot cannot stand on one foot: its soles leave no room for the solver's capture
-    margin (`Parts.one_foot_room`), or its servos, as springs, do not hold it up on one sole
-    (`Parts.too_soft`), or both."""
+    """Why the robot cannot stand on one foot ('' when it can): its soles leave no room for the
+    solver's capture margin (`Parts.one_foot_room`), or its servos, as springs, do not hold it
+    up on one sole (`Parts.too_soft`), or both."""
     why = []
     if parts.one_foot_room < 0:
         why.append(f"the robot's soles are {1e3 * -parts.one_foot_room:.0f} mm too narrow for "
